@@ -1,0 +1,2 @@
+"""hsim: event-driven hard-sphere collision simulator."""
+__version__ = "0.1.0"

@@ -1,0 +1,74 @@
+"""Boundary kinds and their kernels: minimum image, wrapping and wall contact.
+
+Every boundary kind supplies the same small protocol, written once and selected by an integer code
+that the compiled event loop freezes as a compile-time constant (so an open scene never executes a
+single image or wall instruction):
+
+- ``min_image(dx, L, bc)``: displacement component folded to the nearest image (periodic only);
+- ``wrap(x, L, bc)``: a coordinate folded into ``[0, L)`` (periodic only);
+- ``wall_time(...)`` / ``reflect_wall(...)``: the hard-wall event of a sphere in a walled box.
+"""
+import numpy as np
+from numba import njit
+
+OPEN, PERIODIC, WALLS = 0, 1, 2
+KINDS = {"open": OPEN, "periodic": PERIODIC, "walls": WALLS}
+
+
+@njit(cache=True)
+def min_image(dx, L, bc):
+    """Nearest-image displacement ``dx - L·rint(dx/L)`` for periodic boxes, ``dx`` otherwise."""
+    if bc == PERIODIC:
+        return dx - L * np.rint(dx / L)
+    return dx
+
+
+@njit(cache=True)
+def wrap(x, L, bc):
+    """Fold ``x`` into ``[0, L)`` for periodic boxes; identity otherwise."""
+    if bc == PERIODIC:
+        x = x - L * np.floor(x / L)
+        if x >= L:  # x a few ulp below zero rounds up to exactly L
+            x -= L
+    return x
+
+
+@njit(cache=True)
+def wall_time(i, pos, vel, tloc, rad, L, dim):
+    """Earliest time sphere ``i`` touches a wall of the box ``[0, L]^d``; returns ``(t, code)``.
+
+    ``code = 2k`` for the lower wall of axis ``k`` and ``2k + 1`` for the upper one. A sphere already
+    touching or past a wall and moving outward hits it at once (``dt = 0``), mirroring the
+    invalid-state rule of pair contacts (REFERENCE.md §1).
+    """
+    best = np.inf
+    code = -1
+    R = rad[i]
+    for k in range(dim):
+        v = vel[i, k]
+        if v > 0.0:
+            dt = (L[k] - R - pos[i, k]) / v
+            c = 2 * k + 1
+        elif v < 0.0:
+            dt = (R - pos[i, k]) / v
+            c = 2 * k
+        else:
+            continue
+        if dt < 0.0:
+            dt = 0.0
+        if dt < best:
+            best = dt
+            code = c
+    return tloc[i] + best, code
+
+
+@njit(cache=True)
+def reflect_wall(i, code, vel, mass, e_wall):
+    """Reflect the normal velocity of sphere ``i`` off wall ``code``: ``v_n → −e v_n``.
+
+    Returns the kinetic energy dissipated, ``(m/2)(1 − e²) v_n²``.
+    """
+    k = code // 2
+    v = vel[i, k]
+    vel[i, k] = -e_wall * v
+    return 0.5 * mass[i] * (1.0 - e_wall * e_wall) * v * v

@@ -1,0 +1,179 @@
+"""The ``hsim`` command line: ``run``, ``check``, ``info`` and ``export``."""
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from .errors import SceneError
+
+
+def main(argv=None):
+    """Entry point of the ``hsim`` console script."""
+    args = _parser().parse_args(argv)
+    try:
+        return args.func(args) or 0
+    except SceneError as err:
+        print(f"hsim: invalid scene: {err}", file=sys.stderr)
+        return 2
+    except (FileNotFoundError, ValueError) as err:
+        print(f"hsim: {err}", file=sys.stderr)
+        return 2
+
+
+def _parser():
+    p = argparse.ArgumentParser(prog="hsim", description="Event-driven hard-sphere simulator")
+    sub = p.add_subparsers(required=True, metavar="COMMAND")
+    r = sub.add_parser("run", help="run a scene")
+    r.add_argument("scene", nargs="?", help="scene YAML (omit with --resume)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scene key, e.g. --set collisions.e=0.1")
+    r.add_argument("--out", help="trajectory path (overrides output.path)")
+    r.add_argument("--summary-json", help="write the run summary as JSON here")
+    r.add_argument("--resume", metavar="PATH", help="continue the run from this H5MD file's "
+                   "last checkpoint (same event history, bit for bit)")
+    r.add_argument("--engine", choices=("fast", "reference"), help="override scene.engine")
+    r.add_argument("--plot", metavar="PNG", help="plot the energy against time (matplotlib)")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.set_defaults(func=cmd_run)
+    c = sub.add_parser("check", help="validate a scene and show what it turns on")
+    c.add_argument("scene")
+    c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    c.set_defaults(func=cmd_check)
+    i = sub.add_parser("info", help="describe an H5MD trajectory or checkpoint file")
+    i.add_argument("file")
+    i.set_defaults(func=cmd_info)
+    e = sub.add_parser("export", help="convert a trajectory for other tools")
+    e.add_argument("file")
+    e.add_argument("--gsd", required=True, metavar="OUT.gsd", help="GSD for OVITO/HOOMD")
+    e.set_defaults(func=cmd_export)
+    return p
+
+
+def cmd_run(args):
+    """``hsim run``: build or resume the simulation, run it, print and save the summary."""
+    from .simulation import Simulation
+    if args.resume:
+        sim = Simulation.from_checkpoint(args.resume, engine=args.engine)
+        if sim.scene.output is not None:
+            sim.attach_output(args.resume, resume=True)
+    else:
+        if not args.scene:
+            raise ValueError("run: give a scene file, or --resume PATH")
+        overrides = list(args.set)
+        if args.out:
+            overrides.append(f"output.path={json.dumps(args.out)}")
+        sim = Simulation.from_yaml(args.scene, overrides, engine=args.engine)
+        if sim.scene.output is not None:
+            sim.attach_output()
+    run = sim.scene.run
+    events = None
+    if run.max_events is not None:
+        events = max(0, run.max_events - sim.diagnostics()["events"])
+    bar = _progress(sim, run.until, disabled=args.no_progress)
+    try:
+        sim.run(until=run.until, events=events, progress=bar.update if bar else None)
+    finally:
+        if bar:
+            bar.close()
+        sim.close()
+    summary = sim.summary()
+    print(format_summary(summary))
+    if args.summary_json:
+        with open(args.summary_json, "w") as f:
+            json.dump(_jsonable(summary), f, indent=2)
+    if args.plot and sim.scene.output is not None:
+        _plot_energy(sim.scene.output.path if not args.resume else args.resume, args.plot)
+    return 0
+
+
+def format_summary(s):
+    """The one-line end-of-run summary."""
+    energy = (f"ΔE/E {s['relative_energy_change']:+.2e}" if s["energy_dissipated"] == 0
+              else f"dissipated {s['energy_dissipated']:.6g}")
+    return (f"{s['status']}: t={s['time']:.6g} events={s['events']} collisions={s['collisions']} "
+            f"wall={s['wall_s']:.2f}s cpu={s['cpu_s']:.2f}s {s['collisions_per_s']:.3g} coll/s "
+            f"{energy} momentum drift {s['momentum_drift']:.1e} max overlap {s['max_overlap']:.1e}")
+
+
+class _Bar:
+    def __init__(self, total):
+        from tqdm import tqdm
+        self.t = tqdm(total=total, unit="t", dynamic_ncols=True, leave=False)
+
+    def update(self, sim):
+        self.t.n = min(sim.time if sim.time else 0.0, self.t.total or sim.time)
+        self.t.set_postfix(collisions=int(sim.system.counters[1]), refresh=False)
+        self.t.refresh()
+
+    def close(self):
+        self.t.close()
+
+
+def _progress(sim, until, disabled):
+    if disabled or not sys.stderr.isatty():
+        return None
+    return _Bar(until)
+
+
+def cmd_check(args):
+    """``hsim check``: validate, then print the resolved scene and its active components."""
+    from .scene import active_components, build_particles, load_scene
+    scene = load_scene(args.scene, args.set)
+    data = build_particles(scene)
+    print(scene.to_yaml().rstrip() if data.n <= 20 else _short_yaml(scene))
+    print(f"# {data.n} particles, all checks passed")
+    print("# components:")
+    for name, what in active_components(scene).items():
+        print(f"#   {name}: {what}")
+    return 0
+
+
+def _short_yaml(scene):
+    d = scene.to_dict()
+    parts = d.get("particles", {})
+    for k in ("position", "velocity"):
+        if isinstance(parts.get(k), list):
+            parts[k] = f"<{len(parts[k])} rows>"
+    import yaml
+    return yaml.safe_dump(d, sort_keys=False, default_flow_style=None).rstrip()
+
+
+def cmd_info(args):
+    """``hsim info``: what a file holds."""
+    from .io.info import describe
+    print(describe(args.file))
+    return 0
+
+
+def cmd_export(args):
+    """``hsim export FILE --gsd OUT``."""
+    from .io.gsd import export_gsd
+    export_gsd(args.file, args.gsd)
+    print(f"wrote {args.gsd}")
+    return 0
+
+
+def _plot_energy(h5_path, png):
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("hsim: matplotlib not installed; no plot (pip install 'hsim[plot]')",
+              file=sys.stderr)
+        return
+    from .io.h5md import read_observable
+    _, t, e = read_observable(h5_path, "kinetic_energy")
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.plot(t, e / e[0])
+    ax.set_xlabel("time")
+    ax.set_ylabel("E(t) / E(0)")
+    ax.set_yscale("log")
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+    print(f"wrote {png}")
+
+
+def _jsonable(d):
+    return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in d.items()}

@@ -1,0 +1,189 @@
+"""Cell grid and symmetric neighbour lists, built around the particles' anchors.
+
+Particles ``i`` and ``j`` are neighbours iff their anchors are closer than
+``R_i + R_j + skin_i + skin_j``. Because a particle is refreshed (re-anchored, its list rebuilt)
+before it strays ``skin_i`` from its anchor, two particles that are not neighbours cannot touch:
+this is what lets prediction look at neighbours only (Smallenburg 2022, arXiv:2201.01100). The
+lists are kept symmetric, so a refresh of ``i`` also edits the lists of its old and new neighbours.
+
+Grid parameters: ``gi = [n_x, n_y, n_z]`` cells per axis (1 on unused axes) and
+``gf = [o_x, o_y, o_z, c_x, c_y, c_z, reach]`` with the grid origin, the cell edges and
+``reach = R_max + skin_max``. Periodic grids wrap; open and walled grids clamp, so a particle
+outside the grid sits in an edge cell (clamping never separates two cells that were adjacent).
+"""
+import numpy as np
+from numba import njit
+
+from ..boundary import PERIODIC, min_image
+
+
+@njit(cache=True)
+def cell_coord(x, k, gi, gf, bc):
+    """Cell coordinate of coordinate ``x`` along axis ``k``."""
+    nc = gi[k]
+    c = int(np.floor((x - gf[k]) / gf[3 + k]))
+    if bc == PERIODIC:
+        c %= nc
+    elif c < 0:
+        c = 0
+    elif c >= nc:
+        c = nc - 1
+    return c
+
+
+@njit(cache=True)
+def cell_of_point(p, dim, gi, gf, bc):
+    """Linear cell index of point ``p``."""
+    c = 0
+    for k in range(dim - 1, -1, -1):
+        c = c * gi[k] + cell_coord(p[k], k, gi, gf, bc)
+    return c
+
+
+@njit(cache=True)
+def grid_insert(i, c, head, nxt, prv, cellof):
+    """Push particle ``i`` onto the doubly linked list of cell ``c``."""
+    h = head[c]
+    nxt[i] = h
+    prv[i] = -1
+    if h >= 0:
+        prv[h] = i
+    head[c] = i
+    cellof[i] = c
+
+
+@njit(cache=True)
+def grid_remove(i, head, nxt, prv, cellof):
+    """Unlink particle ``i`` from its cell."""
+    a = prv[i]
+    b = nxt[i]
+    if a >= 0:
+        nxt[a] = b
+    else:
+        head[cellof[i]] = b
+    if b >= 0:
+        prv[b] = a
+
+
+@njit(cache=True)
+def _span(c, r, nc, bc):
+    """Cells ``c - r … c + r`` along one axis as ``(lo, hi)``; periodic ones wrap later."""
+    if bc == PERIODIC:
+        if 2 * r + 1 >= nc:
+            return 0, nc - 1
+        return c - r, c + r
+    return max(c - r, 0), min(c + r, nc - 1)
+
+
+@njit(cache=True)
+def collect(i, p, anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, out):
+    """Write the neighbours of a particle ``i`` anchored at ``p`` into ``out``; returns their count.
+
+    Counting goes on past ``len(out)``, so a caller can see how much room it needs.
+    """
+    reach_i = rad[i] + skin[i]
+    lo = np.zeros(3, np.int64)
+    hi = np.zeros(3, np.int64)
+    for k in range(dim):
+        r = int(np.ceil((reach_i + gf[6]) / gf[3 + k]))
+        lo[k], hi[k] = _span(cell_coord(p[k], k, gi, gf, bc), r, gi[k], bc)
+    cap = out.shape[0]
+    count = 0
+    for cz in range(lo[2], hi[2] + 1):
+        for cy in range(lo[1], hi[1] + 1):
+            for cx in range(lo[0], hi[0] + 1):
+                c = ((cz % gi[2]) * gi[1] + (cy % gi[1])) * gi[0] + (cx % gi[0])
+                j = head[c]
+                while j >= 0:
+                    if j != i:
+                        lim = reach_i + rad[j] + skin[j]
+                        d2 = 0.0
+                        for k in range(dim):
+                            d = min_image(anchor[j, k] - p[k], L[k], bc)
+                            d2 += d * d
+                        if d2 < lim * lim:
+                            if count < cap:
+                                out[count] = j
+                            count += 1
+                    j = nxt[j]
+    return count
+
+
+@njit(cache=True)
+def build_all(anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, prv, cellof, nl, nn):
+    """Bin every anchor and build all lists; returns the largest list length needed.
+
+    If that exceeds ``nl.shape[1]`` the lists are incomplete and the caller must grow and retry.
+    """
+    n = anchor.shape[0]
+    head[:] = -1
+    for i in range(n):
+        grid_insert(i, cell_of_point(anchor[i], dim, gi, gf, bc), head, nxt, prv, cellof)
+    cap = nl.shape[1]
+    buf = np.empty(cap, np.int32)
+    need = 0
+    nn[:] = 0
+    for i in range(n):
+        count = collect(i, anchor[i], anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, buf)
+        need = max(need, count)
+        for m in range(min(count, cap)):
+            j = buf[m]
+            if j > i:
+                if nn[i] < cap and nn[j] < cap:
+                    nl[i, nn[i]] = j
+                    nn[i] += 1
+                    nl[j, nn[j]] = i
+                    nn[j] += 1
+    return need
+
+
+@njit(cache=True)
+def _drop(j, i, nl, nn):
+    """Remove ``i`` from ``j``'s list (order is irrelevant, so swap with the last entry)."""
+    m = nn[j] - 1
+    for q in range(nn[j]):
+        if nl[j, q] == i:
+            nl[j, q] = nl[j, m]
+            nn[j] = m
+            return
+
+
+@njit(cache=True)
+def plan_refresh(i, p, anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, nl, nn, scratch,
+                 stamp, tag):
+    """Collect ``i``'s new neighbours (anchor ``p``) into ``scratch`` without changing anything.
+
+    Returns the count, or ``-need`` if some list would overflow its capacity ``nl.shape[1]``.
+    Old neighbours are stamped with ``tag`` so that only genuinely new ones need room.
+    """
+    cap = nl.shape[1]
+    count = collect(i, p, anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, scratch)
+    if count > cap:
+        return -count
+    for q in range(nn[i]):
+        stamp[nl[i, q]] = tag
+    for q in range(count):
+        j = scratch[q]
+        if stamp[j] != tag and nn[j] >= cap:
+            return -(cap + 1)
+    return count
+
+
+@njit(cache=True)
+def commit_refresh(i, count, p, anchor, dim, gi, gf, bc, head, nxt, prv, cellof, nl, nn,
+                   scratch):
+    """Re-anchor ``i`` at ``p``, move it to its new cell and install the planned list."""
+    for k in range(dim):
+        anchor[i, k] = p[k]
+    c = cell_of_point(p, dim, gi, gf, bc)
+    if c != cellof[i]:
+        grid_remove(i, head, nxt, prv, cellof)
+        grid_insert(i, c, head, nxt, prv, cellof)
+    for q in range(nn[i]):
+        _drop(nl[i, q], i, nl, nn)
+    for q in range(count):
+        j = scratch[q]
+        nl[i, q] = j
+        nl[j, nn[j]] = i
+        nn[j] += 1
+    nn[i] = count

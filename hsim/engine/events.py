@@ -1,0 +1,69 @@
+"""What happens at an event, shared by the fast and the reference engine.
+
+Both engines apply events through these kernels, in the same order, so that their floating-point
+histories are identical and the reference engine can check the fast one event by event.
+
+Event codes of particle ``i`` in a system of ``N`` particles and dimension ``d``:
+``0 ≤ code < N`` a collision with particle ``code``; ``N + w`` (``0 ≤ w < 2d``) wall ``w``;
+``N + 2d`` a refresh (the particle has moved ``skin`` from its anchor). Ties in time are broken
+by the lower particle index, then the lower code.
+"""
+import numpy as np
+from numba import njit
+
+from ..boundary import min_image, wrap
+
+# counters[...] slots
+EVENTS, COLLISIONS, WALL_EVENTS, REFRESHES, STALE = range(5)
+COUNTER_NAMES = ("events", "collisions", "wall_events", "refreshes", "stale_events")
+# accum[...] slots
+DISSIPATED, VIRIAL = range(2)
+ACCUM_NAMES = ("energy_dissipated", "virial")
+
+# Status returned by a call of an engine's event loop.
+REACHED, BUDGET, GROW, INVALID = range(4)
+
+
+@njit(cache=True)
+def advance(i, t, pos, vel, tloc, L, dim, bc):
+    """Move particle ``i`` on its straight line to time ``t`` and make ``t`` its local time."""
+    dt = t - tloc[i]
+    for k in range(dim):
+        pos[i, k] = wrap(pos[i, k] + vel[i, k] * dt, L[k], bc)
+    tloc[i] = t
+
+
+@njit(cache=True)
+def contact_normal(i, j, pos, L, dim, bc, n):
+    """Unit normal from ``i`` to ``j`` into ``n`` (both at the same local time); returns distance."""
+    r2 = 0.0
+    for k in range(dim):
+        n[k] = min_image(pos[j, k] - pos[i, k], L[k], bc)
+        r2 += n[k] * n[k]
+    r = np.sqrt(r2)
+    for k in range(dim):
+        n[k] /= r
+    return r
+
+
+@njit(cache=True)
+def normal_speed(j, vel, n, dim):
+    """``v_j · n``."""
+    s = 0.0
+    for k in range(dim):
+        s += vel[j, k] * n[k]
+    return s
+
+
+@njit(cache=True)
+def sync_all(t, pos, vel, tloc, anchor, L, dim, bc):
+    """Advance every particle to ``t``, re-base the time origin there and re-anchor everyone.
+
+    Called at every system event (frame, checkpoint, end of a run), by both engines, so that a
+    run resumed from a checkpoint continues from exactly the bits of the uninterrupted one.
+    """
+    for i in range(pos.shape[0]):
+        advance(i, t, pos, vel, tloc, L, dim, bc)
+        tloc[i] = 0.0
+        for k in range(dim):
+            anchor[i, k] = pos[i, k]

@@ -1,0 +1,133 @@
+"""The fast engine: the Python front of the compiled event loop (:mod:`hsim.engine.loop`).
+
+It owns the event, queue and neighbour-search arrays, sizes the cell grid, grows the neighbour
+lists when the loop asks for room, and re-predicts everything at a sync. The physics arrays live
+in the shared :class:`~hsim.engine.system.System`.
+"""
+import numpy as np
+
+from ..boundary import PERIODIC, WALLS
+from . import cells, queue
+from .events import COLLISIONS, GROW, REACHED, sync_all
+from ..diagnostics import max_overlap_pairs
+from .loop import make_loop
+
+MAX_CELLS_PER_PARTICLE = 4
+
+
+class FastEngine:
+    """Event-driven dynamics of a :class:`~hsim.engine.system.System` in one compiled loop."""
+
+    def __init__(self, system, resolver, log_capacity=0):
+        s = self.s = system
+        self.resolver = resolver
+        user = resolver.kernel if resolver.kernel_id != 0 else None
+        self._run, self._predict_all = make_loop(s.dim, s.bc, resolver.kernel_id, user)
+        n = s.n
+        self.ev_t = np.full(n, np.inf)
+        self.ev_code = np.zeros(n, np.int64)
+        self.ev_pver = np.zeros(n, np.int64)
+        self.ver = np.zeros(n, np.int64)
+        self.heap = np.zeros(n, np.int32)
+        self.hpos = np.zeros(n, np.int32)
+        self.nn = np.zeros(n, np.int32)
+        self.nxt = np.zeros(n, np.int32)
+        self.prv = np.zeros(n, np.int32)
+        self.cellof = np.zeros(n, np.int32)
+        self.stamp = np.zeros(n, np.int64)
+        self.tag = np.zeros(1, np.int64)
+        self.cap = 16
+        self.log_i = np.zeros(log_capacity, np.int64)
+        self.log_j = np.zeros(log_capacity, np.int64)
+        self.log_t = np.zeros(log_capacity, np.float64)
+        self.origin = 0.0
+        self.rebuild()
+        self.run(0.0, 0)  # compile (or load from the on-disk cache) before the clock starts
+
+    # -- set-up ------------------------------------------------------------------------------
+    def _grid(self):
+        """Cell grid over the anchors: edges ≥ the largest neighbour distance, ≲ 4 cells/particle."""
+        s = self.s
+        reach = float((s.rad + s.skin).max()) if s.n else 1.0
+        cmin = 2.0 * reach
+        gi = np.ones(3, np.int64)
+        gf = np.zeros(7)
+        gf[3:6] = 1.0
+        gf[6] = reach
+        if s.bc in (PERIODIC, WALLS):
+            lo = np.zeros(s.dim)
+            ext = s.L.copy()
+        else:
+            lo = s.anchor.min(axis=0)
+            ext = np.maximum(s.anchor.max(axis=0) - lo, cmin)
+        nc = np.maximum(np.floor(ext / cmin), 1).astype(np.int64)
+        limit = MAX_CELLS_PER_PARTICLE * max(s.n, 1)
+        while np.prod(nc) > limit:
+            nc = np.maximum(nc // 2, 1)
+        gi[:s.dim] = nc
+        gf[:s.dim] = lo
+        gf[3:3 + s.dim] = ext / nc
+        self.gi, self.gf = gi, gf
+        self.head = np.full(int(np.prod(nc)), -1, np.int32)
+
+    def rebuild(self):
+        """Grid, neighbour lists, predictions and heap from scratch (at start and every sync)."""
+        s = self.s
+        self._grid()
+        while True:
+            self.nl = np.zeros((s.n, self.cap), np.int32)
+            need = cells.build_all(s.anchor, s.rad, s.skin, s.L, s.dim, s.bc, self.gi, self.gf,
+                                   self.head, self.nxt, self.prv, self.cellof, self.nl, self.nn)
+            if need <= self.cap:
+                break
+            self.cap = int(need * 1.25) + 4
+        self.scratch = np.zeros(self.cap, np.int32)
+        self._predict_all(s.pos, s.vel, s.tloc, s.rad, s.L, s.anchor, s.skin, self.ev_t,
+                          self.ev_code, self.ev_pver, self.ver, self.nl, self.nn)
+        queue.build(self.heap, self.hpos, self.ev_t)
+
+    def _grow(self):
+        self.cap = int(self.cap * 1.5) + 4
+        nl = np.zeros((self.s.n, self.cap), np.int32)
+        nl[:, :self.nl.shape[1]] = self.nl
+        self.nl = nl
+        self.scratch = np.zeros(self.cap, np.int32)
+
+    # -- dynamics --------------------------------------------------------------------------
+    def run(self, t_end, budget):
+        """Process events with ``t < t_end``, at most ``budget`` of any kind; returns a status."""
+        s = self.s
+        if s.n == 0:
+            return REACHED
+        while True:
+            status = self._run(
+                s.pos, s.vel, s.tloc, s.rad, s.mass, s.spin, self.resolver.params, s.L,
+                s.e_wall, s.anchor, s.skin, self.ev_t, self.ev_code, self.ev_pver, self.ver,
+                s.ncoll, self.heap, self.hpos, self.nl, self.nn, self.scratch, self.stamp,
+                self.tag, self.gi, self.gf, self.head, self.nxt, self.prv, self.cellof,
+                s.counters, s.accum, self.log_i, self.log_j, self.log_t, self.origin,
+                float(t_end), int(budget))
+            if status != GROW:
+                return status
+            self._grow()
+
+    @property
+    def log(self):
+        """The first ``log_capacity`` collisions of this engine as ``(i, j, t)`` (absolute times)."""
+        m = min(int(self.s.counters[COLLISIONS]), self.log_i.shape[0])
+        return list(zip(self.log_i[:m].tolist(), self.log_j[:m].tolist(), self.log_t[:m].tolist()))
+
+    def sync(self, t_abs):
+        """Advance everyone to absolute time ``t_abs``, make it the time origin, predict afresh."""
+        s = self.s
+        sync_all(t_abs - self.origin, s.pos, s.vel, s.tloc, s.anchor, s.L, s.dim, s.bc)
+        self.origin = t_abs
+        self.rebuild()
+
+    def max_overlap(self, p):
+        """Largest overlap at positions ``p``; listed pairs suffice, as unlisted ones cannot touch."""
+        s = self.s
+        return max_overlap_pairs(p, s.rad, s.L, s.dim, s.bc, self.nl, self.nn)
+
+    def next_event_time(self):
+        return float(self.ev_t[self.heap[0]]) if self.s.n else np.inf

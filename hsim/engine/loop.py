@@ -1,0 +1,155 @@
+"""The compiled event loop, specialised per scene.
+
+:func:`make_loop` returns one ``@njit(cache=True)`` closure per (dimension, boundary, resolver);
+those three are frozen as compile-time constants, so an open elastic 3D scene contains no image,
+wall or user-kernel code at all. One event per particle (its earliest collision, wall contact or
+refresh), invalidated lazily by per-particle version counters, in an indexed heap
+(:mod:`hsim.engine.queue`); prediction looks only at neighbour lists (:mod:`hsim.engine.cells`).
+
+Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)::
+
+    pos, vel, tloc, rad, mass, spin, params, L, e_wall, anchor, skin      system
+    ev_t, ev_code, ev_pver, ver, ncoll, heap, hpos                        events and queue
+    nl, nn, scratch, stamp, tag, gi, gf, head, nxt, prv, cellof           neighbour search
+    counters, accum, log_i, log_j, log_t, origin, t_end, budget           bookkeeping
+
+It returns a status from :mod:`hsim.engine.events`: ``REACHED`` (next event at or past
+``t_end``), ``BUDGET`` (``budget`` events of any kind processed), ``GROW`` (a neighbour list
+needs more room; nothing of that event was applied) or ``INVALID`` (a non-finite event time).
+"""
+import numpy as np
+from numba import njit
+
+from .. import boundary
+from ..boundary import WALLS
+from ..predict import pair_time, refresh_time
+from ..resolvers import RESTITUTION, USER, restitution_kernel
+from . import cells, queue
+from .events import (BUDGET, COLLISIONS, DISSIPATED, EVENTS, GROW, INVALID, REACHED,
+                     REFRESHES, STALE, VIRIAL, WALL_EVENTS, advance, contact_normal, normal_speed)
+
+_LOOPS = {}
+
+
+def make_loop(dim, bc, kernel_id, user_kernel=None):
+    """``(run, predict_all)`` for one scene type (cached in-process and, for built-ins, on disk)."""
+    key = (dim, bc, kernel_id, user_kernel)
+    if key not in _LOOPS:
+        _LOOPS[key] = _make_loop(dim, bc, kernel_id, user_kernel)
+    return _LOOPS[key]
+
+
+def _make_loop(DIM, BC, RES, user_kernel):
+    HAS_WALLS = BC == WALLS
+
+    @njit(cache=True)
+    def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver,
+                nl, nn):
+        n = pos.shape[0]
+        best = refresh_time(i, pos, vel, tloc, anchor, skin, L, DIM, BC)
+        code = n + 2 * DIM
+        if HAS_WALLS:
+            tw, w = boundary.wall_time(i, pos, vel, tloc, rad, L, DIM)
+            if tw < best:
+                best = tw
+                code = n + w
+        for q in range(nn[i]):
+            j = nl[i, q]
+            if i < j:
+                t = pair_time(i, j, pos, vel, tloc, rad, L, DIM, BC)
+            else:
+                t = pair_time(j, i, pos, vel, tloc, rad, L, DIM, BC)
+            if t < best or (t == best and j < code):
+                best = t
+                code = j
+        if best < now:  # only in degenerate round-off; never schedule into the past
+            best = now
+        ev_t[i] = best
+        ev_code[i] = code
+        if code < n:
+            ev_pver[i] = ver[code]
+
+    @njit(cache=True)
+    def resolve(i, j, nvec, vel, spin, mass, rad, params):
+        if RES == RESTITUTION:
+            return restitution_kernel(i, j, nvec, vel, spin, mass, rad, params)
+        else:
+            return user_kernel(i, j, nvec, vel, spin, mass, rad, params)
+
+    @njit(cache=True)
+    def run(pos, vel, tloc, rad, mass, spin, params, L, e_wall, anchor, skin,
+            ev_t, ev_code, ev_pver, ver, ncoll, heap, hpos,
+            nl, nn, scratch, stamp, tag, gi, gf, head, nxt, prv, cellof,
+            counters, accum, log_i, log_j, log_t, origin, t_end, budget):
+        n = pos.shape[0]
+        nvec = np.empty(DIM)
+        p = np.empty(DIM)
+        done = 0
+        while done < budget:
+            i = heap[0]
+            t = ev_t[i]
+            if t != t:
+                return INVALID
+            if not t < t_end:
+                return REACHED
+            code = ev_code[i]
+            if code < n:
+                j = code
+                if ver[j] != ev_pver[i]:
+                    counters[STALE] += 1
+                else:
+                    a = min(i, j)  # resolve as (lower, higher), like the reference engine
+                    b = max(i, j)
+                    advance(a, t, pos, vel, tloc, L, DIM, BC)
+                    advance(b, t, pos, vel, tloc, L, DIM, BC)
+                    r = contact_normal(a, b, pos, L, DIM, BC, nvec)
+                    vb = normal_speed(b, vel, nvec, DIM)
+                    accum[DISSIPATED] += resolve(a, b, nvec, vel, spin, mass, rad, params)
+                    accum[VIRIAL] += r * mass[b] * (normal_speed(b, vel, nvec, DIM) - vb)
+                    ncoll[a] += 1
+                    ncoll[b] += 1
+                    ver[a] += 1
+                    ver[b] += 1
+                    c = counters[COLLISIONS]
+                    if c < log_i.shape[0]:
+                        log_i[c] = a
+                        log_j[c] = b
+                        log_t[c] = origin + t
+                    counters[COLLISIONS] = c + 1
+                    counters[EVENTS] += 1
+                    predict(j, t, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver,
+                            ver, nl, nn)
+                    queue.update(j, heap, hpos, ev_t)
+            elif HAS_WALLS and code < n + 2 * DIM:
+                advance(i, t, pos, vel, tloc, L, DIM, BC)
+                accum[DISSIPATED] += boundary.reflect_wall(i, code - n, vel, mass, e_wall)
+                ver[i] += 1
+                counters[WALL_EVENTS] += 1
+                counters[EVENTS] += 1
+            else:
+                dt = t - tloc[i]
+                for k in range(DIM):
+                    p[k] = boundary.wrap(pos[i, k] + vel[i, k] * dt, L[k], BC)
+                tag[0] += 1
+                count = cells.plan_refresh(i, p, anchor, rad, skin, L, DIM, BC, gi, gf, head,
+                                           nxt, nl, nn, scratch, stamp, tag[0])
+                if count < 0:
+                    return GROW
+                advance(i, t, pos, vel, tloc, L, DIM, BC)
+                cells.commit_refresh(i, count, p, anchor, DIM, gi, gf, BC, head, nxt, prv,
+                                     cellof, nl, nn, scratch)
+                ver[i] += 1
+                counters[REFRESHES] += 1
+            done += 1
+            predict(i, t, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver,
+                    nl, nn)
+            queue.update(i, heap, hpos, ev_t)
+        return BUDGET
+
+    @njit(cache=True)
+    def predict_all(pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver, nl, nn):
+        for i in range(pos.shape[0]):
+            predict(i, 0.0, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver,
+                    nl, nn)
+
+    return run, predict_all

@@ -1,0 +1,150 @@
+"""The reference engine: all-pairs prediction and a SortedList event queue. It is the oracle.
+
+Short and obviously right, for N up to a few hundred. Every change of a particle removes all its
+queued events (explicit invalidation) and predicts it against every other particle, the walls and
+its refresh point again. Events are applied through the same kernels as the fast engine
+(:mod:`hsim.engine.events`), so the two agree event by event, bit for bit.
+
+Queue entries are ``(t, i, code)``: for a pair ``i < j`` the code is ``j``; a particle's own
+events (wall, refresh) carry the codes of :mod:`hsim.engine.events`. A pair event later than
+either particle's refresh is not queued: that refresh will predict the pair again anyway.
+"""
+import numpy as np
+from sortedcontainers import SortedList
+
+from .. import boundary
+from ..predict import pair_times_with, refresh_time
+from .events import (BUDGET, COLLISIONS, DISSIPATED, EVENTS, INVALID, REACHED, REFRESHES,
+                     VIRIAL, WALL_EVENTS, advance, contact_normal, normal_speed, sync_all)
+
+
+class ReferenceEngine:
+    """Exact event-driven dynamics of a :class:`~hsim.engine.system.System` with a resolver."""
+
+    def __init__(self, system, resolver, log_capacity=0):
+        self.s = system
+        self.resolver = resolver
+        self.log = []
+        self.log_capacity = log_capacity
+        self.origin = 0.0
+        self.rebuild()
+
+    # -- queue -----------------------------------------------------------------------------
+    def rebuild(self):
+        """Predict everything from scratch (after a sync)."""
+        self.queue = SortedList()
+        self.keys = [set() for _ in range(self.s.n)]
+        self.refresh_t = np.full(self.s.n, np.inf)
+        for i in range(self.s.n):
+            self._own_events(i)
+        for i in range(self.s.n):
+            self._pair_events(i, range(i + 1, self.s.n))
+
+    def _add(self, key, *owners):
+        self.queue.add(key)
+        for o in owners:
+            self.keys[o].add(key)
+
+    def _pair_events(self, i, partners):
+        s = self.s
+        times = pair_times_with(i, s.pos, s.vel, s.tloc, s.rad, s.L, s.dim, s.bc)
+        for j in partners:
+            t = times[j]
+            if t <= min(self.refresh_t[i], self.refresh_t[j]):
+                lo, hi = min(i, j), max(i, j)
+                self._add((t, lo, hi), lo, hi)
+
+    def _own_events(self, i):
+        s = self.s
+        n = s.n
+        t = refresh_time(i, s.pos, s.vel, s.tloc, s.anchor, s.skin, s.L, s.dim, s.bc)
+        self.refresh_t[i] = t
+        if t < np.inf:
+            self._add((t, i, n + 2 * s.dim), i)
+        if s.bc == boundary.WALLS:
+            t, w = boundary.wall_time(i, s.pos, s.vel, s.tloc, s.rad, s.L, s.dim)
+            if t < np.inf:
+                self._add((t, i, n + w), i)
+
+    def _invalidate(self, i):
+        for key in list(self.keys[i]):
+            self.queue.remove(key)
+            for o in (key[1], key[2]):
+                if o < self.s.n:
+                    self.keys[o].discard(key)
+
+    def _changed(self, *parts):
+        for p in parts:
+            self._invalidate(p)
+        for p in parts:
+            self._own_events(p)
+        done = set()
+        for p in parts:
+            done.add(p)
+            self._pair_events(p, [q for q in range(self.s.n) if q not in done])
+
+    # -- dynamics --------------------------------------------------------------------------
+    def run(self, t_end, budget):
+        """Process events with ``t < t_end``, at most ``budget`` of any kind; returns a status."""
+        s = self.s
+        done = 0
+        while done < budget:
+            if not self.queue or not self.queue[0][0] < t_end:
+                return REACHED
+            t, i, code = self.queue[0]
+            if t != t:
+                return INVALID
+            if code < s.n:
+                self._collide(t, i, code)
+            elif code < s.n + 2 * s.dim:
+                advance(i, t, s.pos, s.vel, s.tloc, s.L, s.dim, s.bc)
+                s.accum[DISSIPATED] += boundary.reflect_wall(i, code - s.n, s.vel, s.mass, s.e_wall)
+                s.counters[WALL_EVENTS] += 1
+                s.counters[EVENTS] += 1
+                self._changed(i)
+            else:
+                advance(i, t, s.pos, s.vel, s.tloc, s.L, s.dim, s.bc)
+                s.anchor[i] = s.pos[i]
+                s.counters[REFRESHES] += 1
+                self._changed(i)
+            done += 1
+        return BUDGET
+
+    def _collide(self, t, i, j):
+        s = self.s
+        advance(i, t, s.pos, s.vel, s.tloc, s.L, s.dim, s.bc)
+        advance(j, t, s.pos, s.vel, s.tloc, s.L, s.dim, s.bc)
+        n = np.empty(s.dim)
+        r = contact_normal(i, j, s.pos, s.L, s.dim, s.bc, n)
+        vj = normal_speed(j, s.vel, n, s.dim)
+        s.accum[DISSIPATED] += self.resolver.resolve(i, j, n, s.vel, s.spin, s.mass, s.rad)
+        s.accum[VIRIAL] += r * s.mass[j] * (normal_speed(j, s.vel, n, s.dim) - vj)
+        s.ncoll[i] += 1
+        s.ncoll[j] += 1
+        s.counters[COLLISIONS] += 1
+        s.counters[EVENTS] += 1
+        if len(self.log) < self.log_capacity:
+            self.log.append((i, j, self.origin + t))
+        self._changed(i, j)
+
+    def sync(self, t_abs):
+        """Advance everyone to absolute time ``t_abs``, make it the time origin, predict afresh."""
+        s = self.s
+        sync_all(t_abs - self.origin, s.pos, s.vel, s.tloc, s.anchor, s.L, s.dim, s.bc)
+        self.origin = t_abs
+        self.rebuild()
+
+    def max_overlap(self, p):
+        """Largest ``1 − r/(R_i + R_j)`` over all pairs at positions ``p``."""
+        s = self.s
+        worst = 0.0
+        for i in range(s.n - 1):
+            d = p[i + 1:] - p[i]
+            if s.bc == boundary.PERIODIC:
+                d -= s.L * np.rint(d / s.L)
+            ratio = np.sqrt((d ** 2).sum(axis=1)) / (s.rad[i + 1:] + s.rad[i])
+            worst = max(worst, float(np.max(1.0 - ratio, initial=0.0)))
+        return worst
+
+    def next_event_time(self):
+        return self.queue[0][0] if self.queue else np.inf

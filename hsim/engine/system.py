@@ -1,0 +1,89 @@
+"""The particle system as plain arrays, shared by both engines and by checkpoints."""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..boundary import KINDS, PERIODIC
+from .events import ACCUM_NAMES, COUNTER_NAMES
+
+SKIN = 0.5  # refresh when a particle has moved SKIN radii: neighbour shell 1.5 (R_i + R_j)
+
+
+@dataclass
+class System:
+    """Particle arrays at their own local times, relative to a time origin.
+
+    ``pos[i]`` is particle ``i``'s position at origin-relative time ``tloc[i]``; ``anchor[i]`` is
+    where it was last refreshed; ``skin[i]`` is how far it may move from there before the next
+    refresh event. ``L`` is the box edge per axis (ones for open boxes, where it is unused).
+    """
+
+    dim: int
+    bc: int
+    L: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+    rad: np.ndarray
+    mass: np.ndarray
+    e_wall: float = 1.0
+    tloc: np.ndarray = None
+    anchor: np.ndarray = None
+    skin: np.ndarray = None
+    spin: np.ndarray = None
+    ncoll: np.ndarray = None
+    counters: np.ndarray = field(default_factory=lambda: np.zeros(len(COUNTER_NAMES), np.int64))
+    accum: np.ndarray = field(default_factory=lambda: np.zeros(len(ACCUM_NAMES), np.float64))
+
+    def __post_init__(self):
+        n = self.pos.shape[0]
+        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)
+        self.pos, self.vel, self.rad, self.mass, self.L = map(
+            f64, (self.pos, self.vel, self.rad, self.mass, self.L))
+        if self.tloc is None:
+            self.tloc = np.zeros(n)
+        if self.anchor is None:
+            self.anchor = self.pos.copy()
+        if self.skin is None:
+            self.skin = choose_skin(self.rad, self.L, self.bc)
+        if self.spin is None:
+            self.spin = np.zeros((0, 3))
+        if self.ncoll is None:
+            self.ncoll = np.zeros(n, np.int64)
+
+    @property
+    def n(self):
+        return self.pos.shape[0]
+
+    @classmethod
+    def from_particles(cls, dim, box_kind, box_size, pos, vel, rad, mass, e_wall=1.0):
+        """Build a system from validated particle arrays (see :func:`hsim.scene.build_particles`)."""
+        L = np.ones(dim) if box_size is None else np.asarray(box_size, float)
+        return cls(dim=dim, bc=KINDS[box_kind], L=L, pos=pos, vel=vel, rad=rad, mass=mass,
+                   e_wall=e_wall)
+
+    def positions_at(self, t):
+        """Positions of all particles at origin-relative time ``t`` (wrapped for periodic boxes)."""
+        p = self.pos + self.vel * (t - self.tloc)[:, None]
+        if self.bc == PERIODIC:
+            p -= self.L * np.floor(p / self.L)
+        return p
+
+
+def choose_skin(rad, L, bc):
+    """Refresh distance per particle, ``SKIN·R_i``, shrunk for small periodic boxes.
+
+    The minimum image taken at prediction time is the colliding image only while
+    ``2 R_max + 4 skin_max < L/2`` (REFERENCE.md §1 on images); the scene schema refuses boxes
+    below ``L = 8 R_max``, and here the skin is reduced to keep a 10 % margin for the rest.
+    """
+    rad = np.asarray(rad, float)
+    if rad.size == 0:
+        return np.zeros(0)
+    f = SKIN
+    if bc == PERIODIC:
+        rmax = rad.max()
+        f = min(f, 0.9 * (L.min() / 2 - 2 * rmax) / (4 * rmax))
+        if f <= 0:
+            raise ValueError(f"box.size: got {L.tolist()}; expected every edge > {4 * rmax:g} "
+                             "(twice the largest diameter) for minimum-image periodic contacts")
+    return f * rad

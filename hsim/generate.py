@@ -1,0 +1,332 @@
+"""Random initial states for a scene's ``particles.generate`` section.
+
+``random_gas`` places N equal, non-overlapping spheres in a periodic or walled box and gives
+them Maxwellian velocities. The method, all vectorised numpy:
+
+1. **Box.** If no box size is given the box is a square (cube) of volume ``V = N v_d R^d / φ``,
+   with ``v_d = 2, π, 4π/3`` the volume of a unit sphere in d = 1, 2, 3. A given box must agree
+   with φ to a relative 1e-9. For walls φ uses the full box volume.
+2. **Lattice.** The centres may occupy ``[0, L)`` (periodic) or ``[R, L - R]`` (walls) on each
+   axis. A lattice with at least N sites is laid over that region: evenly spaced points in 1D,
+   a (slightly stretched) triangular lattice in 2D and an fcc lattice in 3D. Both are the
+   points of a rectangular grid whose index sum is even; the grid counts per axis are chosen
+   to make the nearest-neighbour distance ``a`` as large as possible. Periodic lattices tile
+   the box exactly; walled lattices put their outermost sites on the wall limits ``R`` and
+   ``L - R``. If ``a < 2R`` the packing fraction is too high for the lattice start and a
+   :class:`~hsim.errors.SceneError` says how high it can go (e.g. about 0.68 for fcc and 0.87
+   for triangular at N = 10^5, less for small N).
+3. **Vacancies.** N of the sites are drawn at random without replacement (kept in lattice
+   order, which keeps neighbours close in memory).
+4. **Jiggle.** Each centre moves by a random vector whose components are uniform in
+   ``[-c, c]``, with ``c = 0.45 (a - 2R) / √d``: two neighbours close in by at most
+   ``0.9 (a - 2R)``, so every gap stays >= 0. Walled centres that leave ``[R, L - R]`` are
+   reflected back, which never moves a centre further from its site; periodic centres are
+   wrapped into ``[0, L)``.
+5. **Melt (hook).** An optional ``melt(position, velocity, radius, mass, box_size) ->
+   (position, velocity)`` callable, e.g. a short event-driven run of a few collisions per
+   particle, randomises the lattice. Scenes pass ``melt=None`` for now.
+6. **Velocities.** Gaussian components, the mean velocity (summed exactly) subtracted, so
+   that the total momentum is zero to round-off, and rescaled so that ``T = m <v²> / d`` equals the
+   requested temperature exactly. ``<v²>`` averages over all N particles (not N - 1): T is
+   the kinetic temperature per translational degree of freedom of the sample as it is.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+
+from hsim.errors import SceneError
+
+__all__ = ["SPHERE_VOLUME", "cubic_box", "packing_fraction", "random_gas", "resolve_box",
+           "wrap_periodic"]
+
+SPHERE_VOLUME = {1: 2.0, 2: math.pi, 3: 4.0 * math.pi / 3.0}
+"""Volume ``v_d`` of a sphere of unit radius in d dimensions (length, area, volume)."""
+
+_LATTICE_NAME = {1: "evenly spaced", 2: "triangular", 3: "fcc"}
+_JIGGLE = 0.45  # fraction of the free gap a centre may move; two neighbours use 0.9 of it
+_TOLERANCE = 1e-9  # relative agreement required between φ and a given box size
+
+Melt = Callable[..., tuple[np.ndarray, np.ndarray]]
+
+
+def packing_fraction(n: int, radius: float, dimension: int, box_size) -> float:
+    """Packing fraction ``φ = n v_d R^d / V`` of n spheres of radius R in a box of that size."""
+    volume = float(np.prod(np.asarray(box_size, dtype=np.float64)))
+    return n * SPHERE_VOLUME[dimension] * radius**dimension / volume
+
+
+def cubic_box(n: int, radius: float, dimension: int, packing_fraction: float) -> np.ndarray:
+    """Side lengths (d,) of the square (cube) holding n spheres of radius R at packing φ."""
+    volume = n * SPHERE_VOLUME[dimension] * radius**dimension / packing_fraction
+    return np.full(dimension, volume ** (1.0 / dimension))
+
+
+def random_gas(
+    n: int,
+    packing_fraction: float,
+    temperature: float,
+    radius: float,
+    mass: float,
+    dimension: int,
+    box_kind: str,
+    box_size=None,
+    seed: int = 0,
+    melt: Melt | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """N non-overlapping equal spheres with Maxwellian velocities (method: module docstring).
+
+    Args:
+        n: number of spheres (>= 1; >= 2 if ``temperature > 0``).
+        packing_fraction: φ in (0, 1).
+        temperature: ``T = m <v²> / d`` (>= 0), met exactly.
+        radius, mass: of every sphere (> 0).
+        dimension: 1, 2 or 3.
+        box_kind: ``"periodic"`` or ``"walls"``.
+        box_size: side lengths (d,), or None for the square/cube that gives φ.
+        seed: seed of ``numpy.random.default_rng``; equal seeds give equal gases.
+        melt: optional ``melt(position, velocity, radius, mass, box_size) -> (position,
+            velocity)`` with (N,) radius and mass arrays, run before the final velocity rescale.
+
+    Returns:
+        ``(position, velocity, box_size)``: (N, d), (N, d) and (d,) float64 arrays. Periodic
+        positions lie in ``[0, L)``, walled ones in ``[R, L - R]``.
+
+    Raises:
+        SceneError: φ disagrees with ``box_size``, or is too high for the lattice start.
+
+    Example:
+        >>> x, v, box = random_gas(100, 0.3, 1.0, 0.5, 1.0, 2, "periodic", seed=1)
+        >>> x.shape, bool(abs((v**2).sum(axis=1).mean() / 2 - 1.0) < 1e-12)
+        ((100, 2), True)
+    """
+    _check_arguments(n, packing_fraction, temperature, radius, mass, dimension, box_kind)
+    box = resolve_box(n, packing_fraction, radius, dimension, box_size)
+    lattice = _best_lattice(dimension, box_kind == "periodic", _span(box, radius, box_kind), n)
+    if lattice.nearest < 2.0 * radius:
+        raise _too_dense(n, packing_fraction, radius, dimension, box_kind, box, lattice)
+    rng = np.random.default_rng(seed)
+    sites = _sites(lattice, box_kind == "periodic", radius)
+    position = sites[np.sort(rng.choice(len(sites), size=n, replace=False))]
+    position = _jiggle(position, lattice, radius, box, box_kind, rng)
+    velocity = _thermal(rng.standard_normal((n, dimension)), temperature, mass)
+    if melt is not None:
+        position, velocity = melt(position, velocity, np.full(n, float(radius)),
+                                  np.full(n, float(mass)), box.copy())
+        position = np.ascontiguousarray(position, dtype=np.float64)
+        velocity = _thermal(np.asarray(velocity, dtype=np.float64), temperature, mass)
+    return position, velocity, box
+
+
+def _check_arguments(n, phi, temperature, radius, mass, dimension, box_kind) -> None:
+    """Reject arguments outside their domain (a scene has already checked them)."""
+    checks = [
+        ("dimension", dimension, dimension in (1, 2, 3), "1, 2 or 3"),
+        ("box.kind", box_kind, box_kind in ("periodic", "walls"),
+         "periodic or walls (generate needs a bounded box)"),
+        ("particles.generate.n", n, isinstance(n, (int, np.integer)) and n >= 1,
+         "an integer >= 1"),
+        ("particles.generate.packing_fraction", phi, 0.0 < phi < 1.0, "a number in (0, 1)"),
+        ("particles.generate.temperature", temperature, temperature >= 0.0, "a number >= 0"),
+        ("particles.radius", radius, radius > 0.0, "a number > 0"),
+        ("particles.mass", mass, mass > 0.0, "a number > 0"),
+    ]
+    for path, value, ok, expected in checks:
+        if not ok:
+            raise SceneError(path, value, expected)
+    if temperature > 0.0 and n < 2:
+        raise SceneError("particles.generate.n", n,
+                         "at least 2 particles for temperature > 0 at zero total momentum")
+
+
+def resolve_box(n: int, phi: float, radius: float, dimension: int, box_size=None) -> np.ndarray:
+    """The given box size checked against φ (relative 1e-9), or the cube that gives φ.
+
+    Raises:
+        SceneError: on ``particles.generate.packing_fraction`` if φ and the box disagree.
+    """
+    if box_size is None:
+        return cubic_box(n, radius, dimension, phi)
+    box = np.array(box_size, dtype=np.float64).reshape(-1)
+    if box.shape != (dimension,) or not np.all(box > 0.0):
+        raise SceneError("box.size", box_size, f"{dimension} positive side lengths")
+    phi_box = packing_fraction(n, radius, dimension, box)
+    if abs(phi_box - phi) > _TOLERANCE * phi:
+        raise SceneError(
+            "particles.generate.packing_fraction", phi,
+            f"{phi_box!r}, the value implied by box.size {box.tolist()} (n·v_d·R^d/V), "
+            "or leave out box.size to derive it from φ")
+    return box
+
+
+def _span(box: np.ndarray, radius: float, box_kind: str) -> np.ndarray:
+    """Length of the region open to centres on each axis: L (periodic) or L - 2R (walls)."""
+    span = box if box_kind == "periodic" else box - 2.0 * radius
+    if np.any(span < 0.0):
+        raise SceneError("box.size", box.tolist(), f"sides of at least 2·radius = {2 * radius!r}")
+    return span
+
+
+class _Lattice(NamedTuple):
+    """Grid points per axis (``counts``), their spacing and the nearest-neighbour distance."""
+
+    counts: tuple[int, ...]
+    spacing: np.ndarray  # inf on an axis with a single (walled) grid point
+    nearest: float
+    span: np.ndarray
+
+
+def _best_lattice(dimension: int, periodic: bool, span: np.ndarray, n: int) -> _Lattice:
+    """The lattice with >= n sites and the largest nearest-neighbour distance."""
+    best = None
+    for counts in _candidate_counts(dimension, periodic, span, n):
+        if _site_count(counts, periodic) < n:
+            continue
+        spacing = _spacing(counts, span, periodic)
+        nearest = _nearest(counts, spacing, periodic)
+        if best is None or nearest > best.nearest:
+            best = _Lattice(counts, spacing, nearest, span)
+    return best
+
+
+def _candidate_counts(dimension: int, periodic: bool, span: np.ndarray, n: int):
+    """Grid counts near the ideal lattice (square cells in 3D; a √3 aspect ratio in 2D)."""
+    if dimension == 1:
+        yield (n,)
+        return
+    shapes = [np.ones(3)] if dimension == 3 else [np.array([1.0, math.sqrt(3)]),
+                                                  np.array([math.sqrt(3), 1.0])]
+    # Parity lattices use half the grid points, so the grid has about 2n points.
+    for shape in shapes:
+        unit = (np.prod(span) / (2 * n * np.prod(shape))) ** (1.0 / dimension)
+        ideal = span / (unit * shape) if unit > 0 else np.ones(dimension)
+        yield from itertools.product(*(_near(x, periodic) for x in ideal))
+
+
+def _near(x: float, periodic: bool) -> list[int]:
+    """Integer counts around x: even and >= 2 for periodic grids (their parity must wrap)."""
+    if periodic:
+        base = 2 * max(1, int(x // 2))
+        return [k for k in range(base - 4, base + 7, 2) if k >= 2]
+    return [k for k in range(int(x) - 2, int(x) + 4) if k >= 1]
+
+
+def _site_count(counts: tuple[int, ...], periodic: bool) -> int:
+    """Number of sites: every grid point in 1D, the even-index-sum points otherwise."""
+    total = math.prod(counts)
+    if len(counts) == 1:
+        return total
+    all_odd = all(k % 2 for k in counts) and not periodic
+    return (total + all_odd) // 2
+
+
+def _spacing(counts, span: np.ndarray, periodic: bool) -> np.ndarray:
+    """Grid spacing per axis: L/k periodic, (L - 2R)/(k - 1) walled (inf for one point)."""
+    k = np.asarray(counts, dtype=np.float64)
+    if periodic:
+        return span / k
+    with np.errstate(divide="ignore"):
+        return np.where(k > 1, span / np.maximum(k - 1, 1), np.inf)
+
+
+def _nearest(counts, spacing: np.ndarray, periodic: bool) -> float:
+    """Nearest-neighbour distance of the lattice (inf if it has a single site).
+
+    A neighbour of a parity lattice is either two grid steps along one axis or one step
+    along each of two axes; any other even-sum offset is longer than one of those.
+    """
+    if len(counts) == 1:
+        return float(spacing[0]) if periodic or counts[0] > 1 else math.inf
+    candidates = [2.0 * h for k, h in zip(counts, spacing, strict=True) if periodic or k >= 3]
+    for a, b in itertools.combinations(range(len(counts)), 2):
+        if periodic or (counts[a] >= 2 and counts[b] >= 2):
+            candidates.append(math.hypot(spacing[a], spacing[b]))
+    return min(candidates, default=math.inf)
+
+
+def _sites(lattice: _Lattice, periodic: bool, radius: float) -> np.ndarray:
+    """Coordinates (M, d) of every lattice site."""
+    counts, spacing = lattice.counts, lattice.spacing
+    index = np.indices(counts).reshape(len(counts), -1).T
+    if len(counts) > 1:
+        index = index[index.sum(axis=1) % 2 == 0]
+    if periodic:
+        return (index + 0.5) * spacing
+    # Walled grids run from R to L - R; an axis with one point puts it in the middle.
+    single = np.isinf(spacing)
+    step = np.where(single, 0.0, spacing)
+    return radius + np.where(single, 0.5 * lattice.span, index * step)
+
+
+def _jiggle(position, lattice: _Lattice, radius, box, box_kind, rng) -> np.ndarray:
+    """Random displacements that keep every gap >= 0 and every centre in its region."""
+    n, dimension = position.shape
+    half_width = _JIGGLE * (lattice.nearest - 2.0 * radius) / math.sqrt(dimension)
+    half_width = min(half_width, 0.5 * float(lattice.span.min()))
+    moved = position + rng.uniform(-half_width, half_width, size=position.shape)
+    if box_kind == "periodic":
+        moved = wrap_periodic(moved, box)
+    else:
+        low, high = radius, box - radius
+        moved = np.where(moved < low, 2.0 * low - moved, moved)
+        moved = np.where(moved > high, 2.0 * high - moved, moved)
+    return np.ascontiguousarray(moved)
+
+
+def wrap_periodic(position: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Positions wrapped into ``[0, L)`` on each axis (never exactly L, even after round-off)."""
+    wrapped = np.mod(position, box)
+    # np.mod of a tiny negative coordinate rounds to exactly L.
+    return np.where(wrapped >= box, wrapped - box, wrapped)
+
+
+def _thermal(velocity: np.ndarray, temperature: float, mass: float) -> np.ndarray:
+    """Velocities with zero total momentum rescaled to ``m <v²> / d = temperature`` exactly."""
+    velocity = velocity - _exact_mean(velocity)
+    if temperature == 0.0:
+        return np.zeros_like(velocity)
+    current = mass * float(np.mean(np.sum(velocity * velocity, axis=1))) / velocity.shape[1]
+    if current == 0.0:
+        raise SceneError("particles.generate.n", len(velocity),
+                         "at least 2 particles for temperature > 0 at zero total momentum")
+    velocity = np.ascontiguousarray(velocity * math.sqrt(temperature / current))
+    # Rounding v - <v> is biased (every value in a binade rounds alike), so the sum is still
+    # ~N ulp off; the last particle takes up that remainder, changing T by ~1e-12 / N.
+    velocity[-1] -= len(velocity) * _exact_mean(velocity)
+    return velocity
+
+
+def _exact_mean(values: np.ndarray) -> np.ndarray:
+    """Column means of an (N, d) array from exactly rounded sums."""
+    return np.array([math.fsum(column) / len(values) for column in values.T])
+
+
+def _too_dense(n, phi, radius, dimension, box_kind, box, lattice) -> SceneError:
+    """The error for a φ the lattice start cannot hold, with the highest φ it can."""
+    limit = _max_packing_fraction(n, phi, radius, dimension, box_kind, box)
+    return SceneError(
+        "particles.generate.packing_fraction", phi,
+        f"at most about {limit:.4g} for n = {n} in a {box_kind} box of this shape: the "
+        f"{_LATTICE_NAME[dimension]} lattice start puts neighbours {lattice.nearest:.6g} apart, "
+        f"less than 2·radius = {2 * radius:.6g}")
+
+
+def _max_packing_fraction(n, phi, radius, dimension, box_kind, box) -> float:
+    """Highest φ for which the lattice fits, scaling the box at fixed shape (bisection)."""
+
+    def fits(trial: float) -> bool:
+        scaled = box * (phi / trial) ** (1.0 / dimension)
+        span = scaled if box_kind == "periodic" else scaled - 2.0 * radius
+        if np.any(span < 0.0):
+            return False
+        return _best_lattice(dimension, box_kind == "periodic", span, n).nearest >= 2 * radius
+
+    low, high = 0.0, phi
+    for _ in range(50):
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if fits(mid) else (low, mid)
+    return low

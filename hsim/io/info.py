@@ -1,0 +1,103 @@
+"""A short human-readable summary of an hsim file, behind ``hsim info FILE.h5``."""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import yaml
+
+from .checkpoint import GROUP, checkpoint_count, open_for_read, read_checkpoint
+from .h5md import read_header
+
+
+def describe(path: str | os.PathLike) -> str:
+    """Summarise an H5MD trajectory or a standalone checkpoint file as a few lines of text.
+
+    Example::
+
+        >>> print(describe("run.h5"))          # doctest: +SKIP
+        run.h5: H5MD trajectory
+          scene: granular_cooling_2d  dimension: 2  box: periodic 10 x 10
+          particles: 400
+          frames: 101  time 0 .. 10
+          observables: kinetic_energy, momentum
+          checkpoints: 3  last at t = 10
+    """
+    path = os.fspath(path)
+    with open_for_read(path) as f:
+        is_trajectory = "h5md" in f
+        has_checkpoints = GROUP in f
+    if is_trajectory:
+        return _describe_trajectory(path)
+    if has_checkpoints:
+        return _describe_checkpoint(path)
+    raise ValueError(f"{path}: neither an H5MD trajectory nor an hsim checkpoint")
+
+
+def _describe_trajectory(path: str) -> str:
+    header = read_header(path)
+    lines = [
+        f"{path}: H5MD trajectory",
+        f"  scene: {_scene_name(header['scene_yaml'])}  dimension: {header['dimension']}  "
+        f"box: {_box_text(header['box_kind'], header['box_size'])}",
+        f"  particles: {header['n']}",
+        _frames_text(header),
+        "  observables: " + (", ".join(_observable_text(k, v)
+                                       for k, v in header["observables"].items()) or "none"),
+        _checkpoints_text(path),
+    ]
+    return "\n".join(lines)
+
+
+def _describe_checkpoint(path: str) -> str:
+    with open_for_read(path) as f:
+        ckpt = read_checkpoint(f[GROUP])
+    n, d = ckpt["position"].shape
+    extras = ", ".join(sorted(ckpt["per_particle"])) or "none"
+    return "\n".join([
+        f"{path}: standalone checkpoint",
+        f"  scene: {_scene_name(ckpt['scene_yaml'])}  dimension: {d}",
+        f"  particles: {n}",
+        f"  time: {ckpt['time']:.6g}  step: {ckpt['step']}",
+        "  counters: " + (", ".join(f"{k}={v}" for k, v in sorted(ckpt["counters"].items()))
+                           or "none"),
+        f"  per-particle: {extras}",
+    ])
+
+
+def _frames_text(header: dict) -> str:
+    if header["time_range"] is None:
+        return "  frames: 0"
+    first, last = header["time_range"]
+    return f"  frames: {header['n_frames']}  time {first:.6g} .. {last:.6g}"
+
+
+def _checkpoints_text(path: str) -> str:
+    with open_for_read(path) as f:
+        count = checkpoint_count(f[GROUP])
+        if count == 0:
+            return "  checkpoints: 0"
+        return f"  checkpoints: {count}  last at t = {read_checkpoint(f[GROUP])['time']:.6g}"
+
+
+def _scene_name(text: str) -> str:
+    """The scene's ``name`` (top level or under ``scene:``), or a placeholder."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return "(unparsable scene)"
+    if isinstance(data, dict):
+        for holder in (data, data.get("scene")):
+            if isinstance(holder, dict) and holder.get("name"):
+                return str(holder["name"])
+    return "(unnamed)"
+
+
+def _box_text(kind: str, size: np.ndarray | None) -> str:
+    if size is None:
+        return kind
+    return f"{kind} " + " x ".join(f"{x:.6g}" for x in size)
+
+
+def _observable_text(name: str, shape: tuple[int, ...]) -> str:
+    return name if shape == () else f"{name}{list(shape)}"

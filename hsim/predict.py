@@ -1,0 +1,107 @@
+"""Foresight: when do two spheres on straight lines touch, and when must a particle be refreshed.
+
+All predictions are pure functions of the two particles' stored states ``(x, v, t_local)``. The
+pair time is evaluated from the later of the two local times, whoever asks and whenever, so the
+fast engine and the reference engine produce bit-identical event times (REFERENCE.md §1).
+"""
+import numpy as np
+from numba import njit
+
+from .boundary import min_image
+
+
+@njit(cache=True)
+def contact_dt(r2, b, v2, s2):
+    """Stable time to contact of two spheres (Bannerman et al. 2014; REFERENCE.md §1).
+
+    With ``b = r·v`` and ``c = r² − s²``: no event if ``b ≥ 0`` or ``b² − v²c ≤ 0``; otherwise
+    ``dt = c / (−b + sqrt(b² − v² c))``, which does not cancel when ``r² ≈ s²``. Overlapping (or
+    touching) and approaching collides now, ``dt = 0``; overlapping and receding gets no event.
+    """
+    if b >= 0.0:
+        return np.inf
+    c = r2 - s2
+    if c <= 0.0:
+        return 0.0
+    disc = b * b - v2 * c
+    if disc <= 0.0:
+        return np.inf
+    return c / (-b + np.sqrt(disc))
+
+
+@njit(cache=True)
+def pair_time(i, j, pos, vel, tloc, rad, L, dim, bc):
+    """Absolute (origin-relative) contact time of spheres ``i`` and ``j``, or ``inf``.
+
+    Both are advanced to ``t0 = max(t_i, t_j)`` and the minimum image at ``t0`` is used; the
+    caller guarantees (by refresh events) that no other image can be reached first.
+    """
+    t0 = max(tloc[i], tloc[j])
+    dti = t0 - tloc[i]
+    dtj = t0 - tloc[j]
+    r2 = 0.0
+    b = 0.0
+    v2 = 0.0
+    for k in range(dim):
+        dx = min_image((pos[j, k] + vel[j, k] * dtj) - (pos[i, k] + vel[i, k] * dti), L[k], bc)
+        dv = vel[j, k] - vel[i, k]
+        r2 += dx * dx
+        b += dx * dv
+        v2 += dv * dv
+    s = rad[i] + rad[j]
+    return t0 + contact_dt(r2, b, v2, s * s)
+
+
+@njit(cache=True)
+def refresh_time(i, pos, vel, tloc, anchor, skin, L, dim, bc):
+    """Time at which particle ``i`` is ``skin[i]`` away from its anchor (last refresh point).
+
+    Solves ``|d + v t| = skin`` for the exit root, ``t = (−b + √D)/v²`` or, for ``b > 0``,
+    ``t = −c/(b + √D)`` so that nothing cancels; ``d`` is the displacement at ``t_local``.
+    """
+    d2 = 0.0
+    b = 0.0
+    v2 = 0.0
+    for k in range(dim):
+        d = min_image(pos[i, k] - anchor[i, k], L[k], bc)
+        v = vel[i, k]
+        d2 += d * d
+        b += d * v
+        v2 += v * v
+    if v2 == 0.0:
+        return np.inf
+    c = d2 - skin[i] * skin[i]
+    disc = b * b - v2 * c
+    if disc < 0.0:
+        disc = 0.0
+    if b > 0.0:
+        dt = -c / (b + np.sqrt(disc))
+    else:
+        dt = (-b + np.sqrt(disc)) / v2
+    if dt < 0.0:
+        dt = 0.0
+    return tloc[i] + dt
+
+
+@njit(cache=True)
+def pair_times_with(i, pos, vel, tloc, rad, L, dim, bc):
+    """``pair_time`` of ``i`` with every particle (``inf`` with itself), each as ``(lo, hi)``."""
+    n = pos.shape[0]
+    out = np.full(n, np.inf)
+    for j in range(n):
+        if j < i:
+            out[j] = pair_time(j, i, pos, vel, tloc, rad, L, dim, bc)
+        elif j > i:
+            out[j] = pair_time(i, j, pos, vel, tloc, rad, L, dim, bc)
+    return out
+
+
+@njit(cache=True)
+def any_contact_ahead(pos, vel, tloc, rad, L, dim, bc):
+    """Whether any pair can still touch (all pairs, O(N²)); used to end free flight in open boxes."""
+    n = pos.shape[0]
+    for i in range(n):
+        for j in range(i + 1, n):
+            if pair_time(i, j, pos, vel, tloc, rad, L, dim, bc) < np.inf:
+                return True
+    return False

@@ -1,0 +1,292 @@
+"""The public API: :class:`Simulation`, the driver between system events.
+
+A run alternates between the compiled (or reference) event loop and the Python driver. The
+driver owns a timeline of *system events* (frames, checkpoints, the end of the run); the engine
+processes collisions until the next one, then everyone is synchronised to that exact time, the
+time origin is re-based there and the queue is rebuilt. A run resumed from a checkpoint therefore
+continues from exactly the bits of the uninterrupted run.
+
+Example::
+
+    sim = hsim.Simulation.from_yaml("configs/three_ball_collapse.yaml")
+    sim.run(until=5.0)
+    print(sim.diagnostics()["collisions"])
+"""
+import math
+import time as _time
+
+import numpy as np
+
+from . import diagnostics as diag
+from .boundary import OPEN
+from .predict import any_contact_ahead
+from .engine.events import ACCUM_NAMES, BUDGET, COLLISIONS, COUNTER_NAMES, EVENTS, INVALID
+from .engine.fast import FastEngine
+from .engine.reference import ReferenceEngine
+from .engine.system import System
+from .resolvers import make_resolver
+from .scene import Scene, build_particles, load_scene
+
+ENGINES = {"fast": FastEngine, "reference": ReferenceEngine}
+CHUNK = 1_000_000  # events per call of the loop between progress updates (no sync, no effect)
+OBSERVABLES = ("kinetic_energy", "momentum", "collisions", "energy_dissipated")
+
+
+class SimulationError(RuntimeError):
+    """The dynamics reached a state it cannot continue from (reported, never silently)."""
+
+
+class Simulation:
+    """An event-driven hard-sphere simulation of one scene.
+
+    ``Simulation(scene)`` takes a scene mapping, a YAML path or a :class:`~hsim.scene.Scene`;
+    ``engine`` (``"fast"`` or ``"reference"``) overrides ``scene.engine``; ``resolver`` replaces
+    the model named in ``collisions`` (e.g. a :class:`~hsim.resolvers.UserKernel`);
+    ``log_capacity`` records the first collisions as ``(i, j, t)`` in :attr:`collision_log`.
+    """
+
+    def __init__(self, scene, *, engine=None, resolver=None, log_capacity=0, _checkpoint=None):
+        self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
+        self.resolver = resolver or make_resolver(self.scene.collisions.model_dump())
+        self.system = self._system(_checkpoint)
+        name = engine or self.scene.engine
+        if name not in ENGINES:
+            raise ValueError(f"engine: got {name!r}; expected one of {', '.join(ENGINES)}")
+        self.engine_name = name
+        self.engine = ENGINES[name](self.system, self.resolver, log_capacity=log_capacity)
+        self.time = 0.0
+        self.frame = 0
+        self.status = "ready"
+        self.wall_s = 0.0
+        self.cpu_s = 0.0
+        self._writer = None
+        if _checkpoint is None:
+            self.energy_initial = diag.kinetic_energy(self.system)
+            self.momentum_initial = diag.momentum(self.system)
+        else:
+            self._restore(_checkpoint)
+
+    # -- construction ------------------------------------------------------------------------
+    @classmethod
+    def from_yaml(cls, path, overrides=(), **kwargs):
+        """Load a scene file, apply ``key=value`` overrides, build the simulation."""
+        return cls(load_scene(path, overrides), **kwargs)
+
+    @classmethod
+    def from_checkpoint(cls, path, **kwargs):
+        """Continue from a checkpoint file, or from the last checkpoint inside an H5MD file."""
+        from .io.checkpoint import load_checkpoint
+        ckpt = load_checkpoint(path)
+        return cls(load_scene(_yaml_mapping(ckpt["scene_yaml"])), _checkpoint=ckpt, **kwargs)
+
+    def _system(self, ckpt):
+        sc = self.scene
+        e_wall = sc.box.e if sc.box.kind == "walls" else 1.0
+        if ckpt is None:
+            p = build_particles(sc)
+            pos, vel, rad, mass, box = p.position, p.velocity, p.radius, p.mass, p.box_size
+        else:
+            pos, vel, rad, mass = (ckpt[k] for k in ("position", "velocity", "radius", "mass"))
+            box = None if sc.box.kind == "open" else np.asarray(sc.box.size, float)
+        return System.from_particles(sc.dimension, sc.box.kind, box, pos, vel, rad, mass,
+                                     e_wall=e_wall)
+
+    def _restore(self, ckpt):
+        s = self.system
+        for k, name in enumerate(COUNTER_NAMES):
+            s.counters[k] = ckpt["counters"][name]
+        for k, name in enumerate(ACCUM_NAMES):
+            s.accum[k] = ckpt["accumulators"][name]
+        s.ncoll[:] = ckpt["per_particle"]["ncoll"]
+        acc = ckpt["accumulators"]
+        self.energy_initial = acc["energy_initial"]
+        self.momentum_initial = np.array([acc[f"momentum_initial_{k}"] for k in range(s.dim)])
+        self.wall_s, self.cpu_s = acc["wall_s"], acc["cpu_s"]
+        self.time = float(ckpt["time"])
+        self.frame = int(ckpt["step"])
+        self.engine.origin = self.time
+
+    # -- state -------------------------------------------------------------------------------
+    @property
+    def state(self):
+        """Read-only views of the current particle state (positions at :attr:`time`)."""
+        s = self.system
+        arrays = {"position": s.positions_at(self.time - self.engine.origin),
+                  "velocity": s.vel, "radius": s.rad, "mass": s.mass, "collisions": s.ncoll}
+        return {k: _frozen(v) for k, v in arrays.items()}
+
+    @property
+    def collision_log(self):
+        """The first ``log_capacity`` collisions as ``(i, j, t)`` with ``i < j``."""
+        return self.engine.log
+
+    def diagnostics(self):
+        """Energy, momenta, counters, dissipated energy and the largest overlap, now.
+
+        ``max_overlap`` is the largest ``1 − r/(R_i + R_j)`` over all pairs (0 if none overlap).
+        """
+        d = diag.snapshot(self.system, self.engine, self.time - self.engine.origin)
+        d["time"] = self.time
+        return d
+
+    # -- running -----------------------------------------------------------------------------
+    def run(self, until=None, events=None, progress=None):
+        """Run to absolute time ``until`` and/or for ``events`` more collisions and wall events.
+
+        Frames and checkpoints of the scene's ``output`` are written on the way at their exact
+        times. ``progress`` is an optional callable ``progress(sim)`` called between chunks.
+        Returns the final status: ``completed`` (reached ``until``), ``max_events``, or
+        ``free_flight`` (no ``until``, an open box, and no pair can ever touch again).
+        """
+        if until is None and events is None:
+            raise ValueError("run: give until=<time> and/or events=<count>")
+        t_end = math.inf if until is None else float(until)
+        budget_end = math.inf if events is None else self.system.counters[EVENTS] + int(events)
+        wall0, cpu0 = _time.perf_counter(), _time.process_time()
+        try:
+            status = self._drive(t_end, budget_end, progress)
+        finally:
+            self.wall_s += _time.perf_counter() - wall0
+            self.cpu_s += _time.process_time() - cpu0
+        self.status = status
+        return status
+
+    def _drive(self, t_end, budget_end, progress):
+        s = self.system
+        while True:
+            t_sys, kinds = self._next_system_event(t_end)
+            left = budget_end - s.counters[EVENTS]
+            before = s.counters[EVENTS]
+            status = self.engine.run(t_sys - self.engine.origin, int(min(CHUNK, left)))
+            if status == INVALID:
+                raise SimulationError(f"non-finite event time after {s.counters[EVENTS]} events "
+                                      f"at t ≈ {self.engine.origin + float(s.tloc.max()):.17g}")
+            if progress is not None:
+                progress(self)
+            if status == BUDGET:
+                if s.counters[EVENTS] >= budget_end:
+                    self._sync(self.engine.origin + float(s.tloc.max()))
+                    return "max_events"
+                if s.counters[EVENTS] == before and t_sys == math.inf and self._free_flight():
+                    self._sync(self.engine.origin + float(s.tloc.max()))
+                    return "free_flight"
+                continue
+            self._sync(t_sys)
+            self._system_event(kinds)
+            if "end" in kinds:
+                return "completed"
+
+    def _free_flight(self):
+        """In an open box, no pair will ever touch again (checked only after an idle chunk)."""
+        s = self.system
+        return s.bc == OPEN and not any_contact_ahead(s.pos, s.vel, s.tloc, s.rad, s.L, s.dim, s.bc)
+
+    def _sync(self, t_abs):
+        self.engine.sync(t_abs)
+        self.time = t_abs
+
+    def _next_system_event(self, t_end):
+        """The next system time after ``self.time`` and what happens there."""
+        times = {"end": t_end}
+        out = self.scene.output
+        if self._writer is not None and out is not None:
+            times["frame"] = (self.frame + 1) * out.every
+            k = max(1, round(out.checkpoint_every / out.every))  # checkpoints fall on frames
+            times["checkpoint"] = (self.frame // k + 1) * k * out.every
+        t = min(times.values())
+        return t, {name for name, v in times.items() if v == t}
+
+    def _system_event(self, kinds):
+        if self._writer is None:
+            return
+        if "frame" in kinds or "checkpoint" in kinds:
+            self.frame += 1 if "frame" in kinds else 0
+            self._write_frame()
+        if "checkpoint" in kinds:
+            self._writer.write_checkpoint(self.checkpoint())
+
+    # -- output ------------------------------------------------------------------------------
+    def attach_output(self, path=None, resume=False):
+        """Open the scene's H5MD trajectory (or ``path``) and write the current frame."""
+        from .io.h5md import H5MDWriter
+        out = self.scene.output
+        if out is None:
+            raise ValueError("output: the scene has no output section (give path and every)")
+        s = self.system
+        self._writer = H5MDWriter(
+            path or out.path, scene_yaml=self.scene.to_yaml(), dimension=s.dim,
+            box_kind=self.scene.box.kind,
+            box_size=None if self.scene.box.kind == "open" else s.L,
+            mass=s.mass, radius=s.rad, ids=np.arange(s.n),
+            observables={k: (s.dim,) if k == "momentum" else () for k in OBSERVABLES},
+            checkpoint_template=self.checkpoint(), resume=resume)
+        if not resume:
+            self._write_frame()
+            self._writer.write_checkpoint(self.checkpoint())
+
+    def close(self):
+        """Flush and close the trajectory file, if any."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+    def _write_frame(self):
+        d = self.diagnostics()
+        obs = {k: d[k] for k in OBSERVABLES}
+        st = self.state
+        self._writer.write_frame(self.frame, self.time, st["position"], st["velocity"], obs)
+
+    def checkpoint(self):
+        """The full state as a checkpoint dictionary (:mod:`hsim.io.checkpoint`).
+
+        Taken after a sync, so that ``Simulation.from_checkpoint`` continues bit for bit.
+        """
+        s = self.system
+        acc = {name: float(s.accum[k]) for k, name in enumerate(ACCUM_NAMES)}
+        acc["energy_initial"] = float(self.energy_initial)
+        acc.update({f"momentum_initial_{k}": float(v) for k, v in enumerate(self.momentum_initial)})
+        acc["wall_s"], acc["cpu_s"] = float(self.wall_s), float(self.cpu_s)
+        return {
+            "time": float(self.time), "step": int(self.frame),
+            "position": s.positions_at(self.time - self.engine.origin), "velocity": s.vel.copy(),
+            "radius": s.rad.copy(), "mass": s.mass.copy(), "scene_yaml": self.scene.to_yaml(),
+            "counters": {name: int(s.counters[k]) for k, name in enumerate(COUNTER_NAMES)},
+            "accumulators": acc,
+            "per_particle": {"ncoll": s.ncoll.copy()},
+        }
+
+    def save_checkpoint(self, path):
+        """Write a standalone checkpoint file (atomically: a crash never leaves a torn file)."""
+        from .io.checkpoint import save_checkpoint
+        save_checkpoint(path, self.checkpoint())
+
+    def summary(self):
+        """The run summary (the names later tools rely on; never rename them)."""
+        d = self.diagnostics()
+        e_final = d["kinetic_energy"]
+        scale = float(np.sum(self.system.mass * np.linalg.norm(self.system.vel, axis=1))) or 1.0
+        drift = float(np.max(np.abs(d["momentum"] - self.momentum_initial), initial=0.0)) / scale
+        coll = int(self.system.counters[COLLISIONS])
+        return {
+            "status": self.status, "time": self.time, "events": d["events"],
+            "collisions": coll, "wall_s": self.wall_s, "cpu_s": self.cpu_s,
+            "collisions_per_s": coll / self.cpu_s if self.cpu_s > 0 else 0.0,
+            "energy_initial": self.energy_initial, "energy_final": e_final,
+            "energy_dissipated": d["energy_dissipated"],
+            "relative_energy_change": (e_final - self.energy_initial) / self.energy_initial
+            if self.energy_initial else 0.0,
+            "momentum_drift": drift, "max_overlap": d["max_overlap"],
+            "n_particles": self.system.n, "engine": self.engine_name,
+            "wall_events": d["wall_events"], "refreshes": d["refreshes"],
+        }
+
+
+def _frozen(a):
+    a = np.asarray(a).view()
+    a.flags.writeable = False
+    return a
+
+
+def _yaml_mapping(text):
+    import yaml
+    return yaml.safe_load(text)
