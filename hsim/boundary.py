@@ -15,25 +15,36 @@ OPEN, PERIODIC, WALLS = 0, 1, 2
 KINDS = {"open": OPEN, "periodic": PERIODIC, "walls": WALLS}
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def min_image(dx, L, bc):
-    """Nearest-image displacement ``dx - L·rint(dx/L)`` for periodic boxes, ``dx`` otherwise."""
+    """Nearest-image displacement for periodic boxes, ``dx`` otherwise.
+
+    Valid for ``|dx| < 3L/2``, which holds for every displacement hsim forms: positions are
+    kept in ``[0, L)`` and no particle strays further than its skin before a refresh. Two
+    compares instead of a division make image work nearly free away from the box edge.
+    """
     if bc == PERIODIC:
-        return dx - L * np.rint(dx / L)
+        if dx > 0.5 * L:
+            return dx - L
+        if dx < -0.5 * L:
+            return dx + L
     return dx
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def wrap(x, L, bc):
-    """Fold ``x`` into ``[0, L)`` for periodic boxes; identity otherwise."""
+    """Fold ``x`` into ``[0, L)`` for periodic boxes (valid for ``−L ≤ x < 2L``); identity else."""
     if bc == PERIODIC:
-        x = x - L * np.floor(x / L)
-        if x >= L:  # x a few ulp below zero rounds up to exactly L
+        if x >= L:
             x -= L
+        elif x < 0.0:
+            x += L
+            if x >= L:  # x a few ulp below zero rounds up to exactly L
+                x = 0.0
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def wall_time(i, pos, vel, tloc, rad, L, dim):
     """Earliest time sphere ``i`` touches a wall of the box ``[0, L]^d``; returns ``(t, code)``.
 
@@ -62,7 +73,7 @@ def wall_time(i, pos, vel, tloc, rad, L, dim):
     return tloc[i] + best, code
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def reflect_wall(i, code, vel, mass, e_wall):
     """Reflect the normal velocity of sphere ``i`` off wall ``code``: ``v_n → −e v_n``.
 

@@ -22,9 +22,12 @@ them Maxwellian velocities. The method, all vectorised numpy:
    ``0.9 (a - 2R)``, so every gap stays >= 0. Walled centres that leave ``[R, L - R]`` are
    reflected back, which never moves a centre further from its site; periodic centres are
    wrapped into ``[0, L)``.
-5. **Melt (hook).** An optional ``melt(position, velocity, radius, mass, box_size) ->
-   (position, velocity)`` callable, e.g. a short event-driven run of a few collisions per
-   particle, randomises the lattice. Scenes pass ``melt=None`` for now.
+5. **Melt.** An optional ``melt(position, velocity, radius, mass, box_size) ->
+   (position, velocity)`` callable randomises the lattice. Scenes use :func:`engine_melt`: an
+   elastic run of the fast engine for ``generate.melt`` collisions per particle (default 5).
+   Below freezing (η < 0.494 in 3D, φ < 0.70 in 2D) that gives a fluid; at η = 0.5 in 3D
+   the fcc start sits in the fluid–solid coexistence region and stays largely crystalline,
+   which a compression (Lubachevsky–Stillinger) start would avoid; hsim does not have one yet.
 6. **Velocities.** Gaussian components, the mean velocity (summed exactly) subtracted, so
    that the total momentum is zero to round-off, and rescaled so that ``T = m <v²> / d`` equals the
    requested temperature exactly. ``<v²>`` averages over all N particles (not N - 1): T is
@@ -330,3 +333,30 @@ def _max_packing_fraction(n, phi, radius, dimension, box_kind, box) -> float:
         mid = 0.5 * (low + high)
         low, high = (mid, high) if fits(mid) else (low, mid)
     return low
+
+
+def engine_melt(dimension: int, box_kind: str, collisions_per_particle: int) -> Melt:
+    """A melt stage for :func:`random_gas`: run elastic dynamics for a few collisions per particle.
+
+    The run is deterministic (no random numbers), so a seed still fixes the whole state.
+    """
+    def melt(position, velocity, radius, mass, box_size):
+        from .engine.events import COLLISIONS
+        from .engine.fast import FastEngine
+        from .engine.system import System
+        from .resolvers import Elastic
+
+        if collisions_per_particle <= 0 or not np.any(velocity):
+            return position, velocity
+        system = System.from_particles(dimension, box_kind, box_size, position, velocity,
+                                       radius, mass)
+        engine = FastEngine(system, Elastic())
+        target = collisions_per_particle * len(position) // 2  # each collision counts for two
+        while system.counters[COLLISIONS] < target:
+            engine.run(np.inf, 10 * len(position))
+        engine.sync(float(system.tloc.max()))
+        position = system.pos.copy()
+        if box_kind == "walls":  # a sphere resting on a wall may sit an ulp beyond it
+            position = np.clip(position, radius[:, None], box_size - radius[:, None])
+        return position, system.vel.copy()
+    return melt

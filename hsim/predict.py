@@ -10,7 +10,7 @@ from numba import njit
 from .boundary import min_image
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def contact_dt(r2, b, v2, s2):
     """Stable time to contact of two spheres (Bannerman et al. 2014; REFERENCE.md §1).
 
@@ -29,7 +29,7 @@ def contact_dt(r2, b, v2, s2):
     return c / (-b + np.sqrt(disc))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def pair_time(i, j, pos, vel, tloc, rad, L, dim, bc):
     """Absolute (origin-relative) contact time of spheres ``i`` and ``j``, or ``inf``.
 
@@ -52,7 +52,7 @@ def pair_time(i, j, pos, vel, tloc, rad, L, dim, bc):
     return t0 + contact_dt(r2, b, v2, s * s)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def refresh_time(i, pos, vel, tloc, anchor, skin, L, dim, bc):
     """Time at which particle ``i`` is ``skin[i]`` away from its anchor (last refresh point).
 

@@ -25,7 +25,7 @@ RESTITUTION = 0
 USER = 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def restitution_kernel(i, j, n, vel, spin, mass, radius, params):
     """Smooth spheres with normal restitution ``e = params[0]`` (REFERENCE.md §2, review Eq. 3).
 

@@ -52,7 +52,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from pydantic.fields import FieldInfo
 
 from hsim.errors import MISSING, SceneError, short_repr
-from hsim.generate import random_gas, resolve_box, wrap_periodic
+from hsim.generate import engine_melt, random_gas, resolve_box, wrap_periodic
 from hsim.overlap import first_overlap
 
 __all__ = [
@@ -148,6 +148,7 @@ class Generate(_Section):
     packing_fraction: float = Field(gt=0, lt=1, description="a number in (0, 1)")
     temperature: float = Field(ge=0, description="a number >= 0")
     seed: int = Field(0, ge=0, description="a whole number >= 0")
+    melt: int = Field(5, ge=0, description="a whole number of collisions per particle >= 0")
 
 
 class Particles(_Section):
@@ -663,7 +664,7 @@ def _source_arrays(scene: Scene) -> tuple[Any, Any, Any, Any]:
         position, velocity, _ = random_gas(
             g.n, g.packing_fraction, g.temperature, particles.radius, particles.mass,
             scene.dimension, scene.box.kind, scene.box.size, g.seed,
-            melt=None)  # hook: the lead plugs the engine's melt stage in here
+            melt=engine_melt(scene.dimension, scene.box.kind, g.melt))
         return position, velocity, particles.radius, particles.mass
     if particles.from_ is not None:
         frame = _read_frame(particles.from_)
@@ -722,9 +723,14 @@ def _per_particle(path: str, value: Any, n: int) -> np.ndarray:
 
 
 def _check_inside_walls(position: np.ndarray, radius: np.ndarray, box: np.ndarray) -> None:
-    """Every sphere must lie inside the walls: ``R <= x <= L - R`` on every axis."""
+    """Every sphere must lie inside the walls: ``R <= x <= L - R`` on every axis.
+
+    Like overlaps, a sphere past a wall by round-off (``1e-12 R``) is accepted: the engines
+    treat it as touching, and it bounces at once if it moves outward.
+    """
     r = radius[:, None]
-    bad = np.flatnonzero(((position - r < 0.0) | (position + r > box)).any(axis=1))
+    slack = _OVERLAP_TOLERANCE * r
+    bad = np.flatnonzero(((position - r < -slack) | (position + r > box + slack)).any(axis=1))
     if bad.size:
         i = int(bad[0])
         raise SceneError(f"particles.position[{i}]", position[i].tolist(),

@@ -28,7 +28,7 @@ from .resolvers import make_resolver
 from .scene import Scene, build_particles, load_scene
 
 ENGINES = {"fast": FastEngine, "reference": ReferenceEngine}
-CHUNK = 1_000_000  # events per call of the loop between progress updates (no sync, no effect)
+CHUNK = 1_000_000  # most events per call of the loop between progress updates (no sync, no effect)
 OBSERVABLES = ("kinetic_energy", "momentum", "collisions", "energy_dissipated")
 
 
@@ -157,7 +157,8 @@ class Simulation:
             t_sys, kinds = self._next_system_event(t_end)
             left = budget_end - s.counters[EVENTS]
             before = s.counters[EVENTS]
-            status = self.engine.run(t_sys - self.engine.origin, int(min(CHUNK, left)))
+            chunk = min(CHUNK, max(10_000, 20 * s.n))  # small systems check free flight soon
+            status = self.engine.run(t_sys - self.engine.origin, int(min(chunk, left)))
             if status == INVALID:
                 raise SimulationError(f"non-finite event time after {s.counters[EVENTS]} events "
                                       f"at t ≈ {self.engine.origin + float(s.tloc.max()):.17g}")

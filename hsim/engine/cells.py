@@ -17,7 +17,7 @@ from numba import njit
 from ..boundary import PERIODIC, min_image
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cell_coord(x, k, gi, gf, bc):
     """Cell coordinate of coordinate ``x`` along axis ``k``."""
     nc = gi[k]
@@ -31,7 +31,7 @@ def cell_coord(x, k, gi, gf, bc):
     return c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cell_of_point(p, dim, gi, gf, bc):
     """Linear cell index of point ``p``."""
     c = 0
@@ -40,7 +40,7 @@ def cell_of_point(p, dim, gi, gf, bc):
     return c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def grid_insert(i, c, head, nxt, prv, cellof):
     """Push particle ``i`` onto the doubly linked list of cell ``c``."""
     h = head[c]
@@ -52,7 +52,7 @@ def grid_insert(i, c, head, nxt, prv, cellof):
     cellof[i] = c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def grid_remove(i, head, nxt, prv, cellof):
     """Unlink particle ``i`` from its cell."""
     a = prv[i]
@@ -65,7 +65,7 @@ def grid_remove(i, head, nxt, prv, cellof):
         prv[b] = a
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _span(c, r, nc, bc):
     """Cells ``c - r … c + r`` along one axis as ``(lo, hi)``; periodic ones wrap later."""
     if bc == PERIODIC:
@@ -75,23 +75,30 @@ def _span(c, r, nc, bc):
     return max(c - r, 0), min(c + r, nc - 1)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _axis_span(p, k, dim, reach_i, gi, gf, bc):
+    """Cell range to scan along axis ``k`` (``(0, 0)`` on axes beyond ``dim``)."""
+    if k >= dim:
+        return 0, 0
+    r = int(np.ceil((reach_i + gf[6]) / gf[3 + k]))
+    return _span(cell_coord(p[k], k, gi, gf, bc), r, gi[k], bc)
+
+
+@njit(cache=True, inline="always")
 def collect(i, p, anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, out):
     """Write the neighbours of a particle ``i`` anchored at ``p`` into ``out``; returns their count.
 
     Counting goes on past ``len(out)``, so a caller can see how much room it needs.
     """
     reach_i = rad[i] + skin[i]
-    lo = np.zeros(3, np.int64)
-    hi = np.zeros(3, np.int64)
-    for k in range(dim):
-        r = int(np.ceil((reach_i + gf[6]) / gf[3 + k]))
-        lo[k], hi[k] = _span(cell_coord(p[k], k, gi, gf, bc), r, gi[k], bc)
+    lox, hix = _axis_span(p, 0, dim, reach_i, gi, gf, bc)
+    loy, hiy = _axis_span(p, 1, dim, reach_i, gi, gf, bc)
+    loz, hiz = _axis_span(p, 2, dim, reach_i, gi, gf, bc)
     cap = out.shape[0]
     count = 0
-    for cz in range(lo[2], hi[2] + 1):
-        for cy in range(lo[1], hi[1] + 1):
-            for cx in range(lo[0], hi[0] + 1):
+    for cz in range(loz, hiz + 1):
+        for cy in range(loy, hiy + 1):
+            for cx in range(lox, hix + 1):
                 c = ((cz % gi[2]) * gi[1] + (cy % gi[1])) * gi[0] + (cx % gi[0])
                 j = head[c]
                 while j >= 0:
@@ -137,7 +144,7 @@ def build_all(anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, prv, cellof, nl,
     return need
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _drop(j, i, nl, nn):
     """Remove ``i`` from ``j``'s list (order is irrelevant, so swap with the last entry)."""
     m = nn[j] - 1
@@ -148,7 +155,7 @@ def _drop(j, i, nl, nn):
             return
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def plan_refresh(i, p, anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, nl, nn, scratch,
                  stamp, tag):
     """Collect ``i``'s new neighbours (anchor ``p``) into ``scratch`` without changing anything.
@@ -169,7 +176,7 @@ def plan_refresh(i, p, anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, nl, nn,
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def commit_refresh(i, count, p, anchor, dim, gi, gf, bc, head, nxt, prv, cellof, nl, nn,
                    scratch):
     """Re-anchor ``i`` at ``p``, move it to its new cell and install the planned list."""

@@ -24,7 +24,7 @@ ACCUM_NAMES = ("energy_dissipated", "virial")
 REACHED, BUDGET, GROW, INVALID = range(4)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def advance(i, t, pos, vel, tloc, L, dim, bc):
     """Move particle ``i`` on its straight line to time ``t`` and make ``t`` its local time."""
     dt = t - tloc[i]
@@ -33,7 +33,7 @@ def advance(i, t, pos, vel, tloc, L, dim, bc):
     tloc[i] = t
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def contact_normal(i, j, pos, L, dim, bc, n):
     """Unit normal from ``i`` to ``j`` into ``n`` (both at the same local time); returns distance."""
     r2 = 0.0
@@ -41,12 +41,13 @@ def contact_normal(i, j, pos, L, dim, bc, n):
         n[k] = min_image(pos[j, k] - pos[i, k], L[k], bc)
         r2 += n[k] * n[k]
     r = np.sqrt(r2)
+    inv = 1.0 / r
     for k in range(dim):
-        n[k] /= r
+        n[k] *= inv
     return r
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def normal_speed(j, vel, n, dim):
     """``v_j · n``."""
     s = 0.0

@@ -10,7 +10,7 @@ from ..boundary import PERIODIC, WALLS
 from . import cells, queue
 from .events import COLLISIONS, GROW, REACHED, sync_all
 from ..diagnostics import max_overlap_pairs
-from .loop import make_loop
+from .loop import make_loop, predict_all
 
 MAX_CELLS_PER_PARTICLE = 4
 
@@ -22,13 +22,14 @@ class FastEngine:
         s = self.s = system
         self.resolver = resolver
         user = resolver.kernel if resolver.kernel_id != 0 else None
-        self._run, self._predict_all = make_loop(s.dim, s.bc, resolver.kernel_id, user)
+        self._run = make_loop(s.dim, s.bc, resolver.kernel_id, user)
         n = s.n
         self.ev_t = np.full(n, np.inf)
-        self.ev_code = np.zeros(n, np.int64)
-        self.ev_pver = np.zeros(n, np.int64)
-        self.ver = np.zeros(n, np.int64)
+        self.ev_code = np.zeros(n, np.int32)
+        self.ev_pver = np.zeros(n, np.int32)  # versions wrap harmlessly: only equality matters
+        self.ver = np.zeros(n, np.int32)
         self.heap = np.zeros(n, np.int32)
+        self.hkey = np.zeros(n)
         self.hpos = np.zeros(n, np.int32)
         self.nn = np.zeros(n, np.int32)
         self.nxt = np.zeros(n, np.int32)
@@ -40,6 +41,7 @@ class FastEngine:
         self.log_i = np.zeros(log_capacity, np.int64)
         self.log_j = np.zeros(log_capacity, np.int64)
         self.log_t = np.zeros(log_capacity, np.float64)
+        self.work = np.zeros((2, s.dim))
         self.origin = 0.0
         self.rebuild()
         self.run(0.0, 0)  # compile (or load from the on-disk cache) before the clock starts
@@ -80,11 +82,11 @@ class FastEngine:
                                    self.head, self.nxt, self.prv, self.cellof, self.nl, self.nn)
             if need <= self.cap:
                 break
-            self.cap = int(need * 1.25) + 4
+            self.cap = need + 4
         self.scratch = np.zeros(self.cap, np.int32)
-        self._predict_all(s.pos, s.vel, s.tloc, s.rad, s.L, s.anchor, s.skin, self.ev_t,
-                          self.ev_code, self.ev_pver, self.ver, self.nl, self.nn)
-        queue.build(self.heap, self.hpos, self.ev_t)
+        predict_all(s.pos, s.vel, s.tloc, s.rad, s.L, s.anchor, s.skin, self.ev_t, self.ev_code,
+                    self.ev_pver, self.ver, self.nl, self.nn, s.dim, s.bc)
+        queue.build(self.heap, self.hkey, self.hpos, self.ev_t)
 
     def _grow(self):
         self.cap = int(self.cap * 1.5) + 4
@@ -103,9 +105,9 @@ class FastEngine:
             status = self._run(
                 s.pos, s.vel, s.tloc, s.rad, s.mass, s.spin, self.resolver.params, s.L,
                 s.e_wall, s.anchor, s.skin, self.ev_t, self.ev_code, self.ev_pver, self.ver,
-                s.ncoll, self.heap, self.hpos, self.nl, self.nn, self.scratch, self.stamp,
+                s.ncoll, self.heap, self.hkey, self.hpos, self.nl, self.nn, self.scratch, self.stamp,
                 self.tag, self.gi, self.gf, self.head, self.nxt, self.prv, self.cellof,
-                s.counters, s.accum, self.log_i, self.log_j, self.log_t, self.origin,
+                s.counters, s.accum, self.log_i, self.log_j, self.log_t, self.work, self.origin,
                 float(t_end), int(budget))
             if status != GROW:
                 return status

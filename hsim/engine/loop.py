@@ -9,9 +9,9 @@ refresh), invalidated lazily by per-particle version counters, in an indexed hea
 Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)::
 
     pos, vel, tloc, rad, mass, spin, params, L, e_wall, anchor, skin      system
-    ev_t, ev_code, ev_pver, ver, ncoll, heap, hpos                        events and queue
+    ev_t, ev_code, ev_pver, ver, ncoll, heap, hkey, hpos                  events and queue
     nl, nn, scratch, stamp, tag, gi, gf, head, nxt, prv, cellof           neighbour search
-    counters, accum, log_i, log_j, log_t, origin, t_end, budget           bookkeeping
+    counters, accum, log_i, log_j, log_t, work (2, d), origin, t_end, budget   bookkeeping
 
 It returns a status from :mod:`hsim.engine.events`: ``REACHED`` (next event at or past
 ``t_end``), ``BUDGET`` (``budget`` events of any kind processed), ``GROW`` (a neighbour list
@@ -32,62 +32,67 @@ _LOOPS = {}
 
 
 def make_loop(dim, bc, kernel_id, user_kernel=None):
-    """``(run, predict_all)`` for one scene type (cached in-process and, for built-ins, on disk)."""
+    """The event loop for one scene type (cached in-process and, for built-ins, on disk)."""
     key = (dim, bc, kernel_id, user_kernel)
     if key not in _LOOPS:
         _LOOPS[key] = _make_loop(dim, bc, kernel_id, user_kernel)
     return _LOOPS[key]
 
 
+@njit(cache=True, inline="always")
+def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver, nl, nn,
+            dim, bc):
+    """Set particle ``i``'s one event: its earliest collision, wall contact or refresh."""
+    n = pos.shape[0]
+    best = refresh_time(i, pos, vel, tloc, anchor, skin, L, dim, bc)
+    code = n + 2 * dim
+    if bc == WALLS:
+        tw, w = boundary.wall_time(i, pos, vel, tloc, rad, L, dim)
+        if tw < best:
+            best = tw
+            code = n + w
+    for q in range(nn[i]):
+        j = nl[i, q]
+        # (lower, higher) as in the reference; min/max, not a branch that mispredicts half the time
+        t = pair_time(min(i, j), max(i, j), pos, vel, tloc, rad, L, dim, bc)
+        if t < best or (t == best and j < code):
+            best = t
+            code = j
+    if best < now:  # only in degenerate round-off; never schedule into the past
+        best = now
+    ev_t[i] = best
+    ev_code[i] = code
+    if code < n:
+        ev_pver[i] = ver[code]
+
+
+@njit(cache=True)
+def predict_all(pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver, nl, nn,
+                dim, bc):
+    """Predict every particle's event (after a rebuild)."""
+    for i in range(pos.shape[0]):
+        predict(i, 0.0, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver, nl, nn,
+                dim, bc)
+
+
 def _make_loop(DIM, BC, RES, user_kernel):
+    # Only plain constants may be closed over: a closure over a dispatcher is not cached on disk.
     HAS_WALLS = BC == WALLS
 
-    @njit(cache=True)
-    def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver,
-                nl, nn):
-        n = pos.shape[0]
-        best = refresh_time(i, pos, vel, tloc, anchor, skin, L, DIM, BC)
-        code = n + 2 * DIM
-        if HAS_WALLS:
-            tw, w = boundary.wall_time(i, pos, vel, tloc, rad, L, DIM)
-            if tw < best:
-                best = tw
-                code = n + w
-        for q in range(nn[i]):
-            j = nl[i, q]
-            if i < j:
-                t = pair_time(i, j, pos, vel, tloc, rad, L, DIM, BC)
-            else:
-                t = pair_time(j, i, pos, vel, tloc, rad, L, DIM, BC)
-            if t < best or (t == best and j < code):
-                best = t
-                code = j
-        if best < now:  # only in degenerate round-off; never schedule into the past
-            best = now
-        ev_t[i] = best
-        ev_code[i] = code
-        if code < n:
-            ev_pver[i] = ver[code]
-
-    @njit(cache=True)
-    def resolve(i, j, nvec, vel, spin, mass, rad, params):
-        if RES == RESTITUTION:
-            return restitution_kernel(i, j, nvec, vel, spin, mass, rad, params)
-        else:
-            return user_kernel(i, j, nvec, vel, spin, mass, rad, params)
-
-    @njit(cache=True)
+    # _nrt=False: the loop allocates nothing, and without it numba wraps every array that the
+    # inlined kernels touch in atomic reference counting, which cost more than the physics.
+    @njit(cache=True, _nrt=False)
     def run(pos, vel, tloc, rad, mass, spin, params, L, e_wall, anchor, skin,
-            ev_t, ev_code, ev_pver, ver, ncoll, heap, hpos,
+            ev_t, ev_code, ev_pver, ver, ncoll, heap, hkey, hpos,
             nl, nn, scratch, stamp, tag, gi, gf, head, nxt, prv, cellof,
-            counters, accum, log_i, log_j, log_t, origin, t_end, budget):
+            counters, accum, log_i, log_j, log_t, work, origin, t_end, budget):
         n = pos.shape[0]
-        nvec = np.empty(DIM)
-        p = np.empty(DIM)
+        nvec = work[0]
+        p = work[1]
         done = 0
         while done < budget:
             i = heap[0]
-            t = ev_t[i]
+            t = hkey[0]
             if t != t:
                 return INVALID
             if not t < t_end:
@@ -104,7 +109,11 @@ def _make_loop(DIM, BC, RES, user_kernel):
                     advance(b, t, pos, vel, tloc, L, DIM, BC)
                     r = contact_normal(a, b, pos, L, DIM, BC, nvec)
                     vb = normal_speed(b, vel, nvec, DIM)
-                    accum[DISSIPATED] += resolve(a, b, nvec, vel, spin, mass, rad, params)
+                    if RES == RESTITUTION:
+                        de = restitution_kernel(a, b, nvec, vel, spin, mass, rad, params)
+                    else:
+                        de = user_kernel(a, b, nvec, vel, spin, mass, rad, params)
+                    accum[DISSIPATED] += de
                     accum[VIRIAL] += r * mass[b] * (normal_speed(b, vel, nvec, DIM) - vb)
                     ncoll[a] += 1
                     ncoll[b] += 1
@@ -118,8 +127,8 @@ def _make_loop(DIM, BC, RES, user_kernel):
                     counters[COLLISIONS] = c + 1
                     counters[EVENTS] += 1
                     predict(j, t, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver,
-                            ver, nl, nn)
-                    queue.update(j, heap, hpos, ev_t)
+                            ver, nl, nn, DIM, BC)
+                    queue.update(j, ev_t[j], heap, hkey, hpos)
             elif HAS_WALLS and code < n + 2 * DIM:
                 advance(i, t, pos, vel, tloc, L, DIM, BC)
                 accum[DISSIPATED] += boundary.reflect_wall(i, code - n, vel, mass, e_wall)
@@ -142,14 +151,8 @@ def _make_loop(DIM, BC, RES, user_kernel):
                 counters[REFRESHES] += 1
             done += 1
             predict(i, t, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver,
-                    nl, nn)
-            queue.update(i, heap, hpos, ev_t)
+                    nl, nn, DIM, BC)
+            queue.update(i, ev_t[i], heap, hkey, hpos)
         return BUDGET
 
-    @njit(cache=True)
-    def predict_all(pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver, nl, nn):
-        for i in range(pos.shape[0]):
-            predict(i, 0.0, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver,
-                    nl, nn)
-
-    return run, predict_all
+    return run

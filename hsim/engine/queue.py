@@ -1,72 +1,80 @@
 """Indexed binary min-heap of particles keyed by their next event time (one event per particle).
 
-``heap[k]`` is a particle, ``hpos[i]`` where particle ``i`` sits, ``key[i]`` its event time. Ties
-go to the lower particle index, as in the reference engine's ``(t, i, code)`` order. Updating one
-particle's key is O(log N); the top is ``heap[0]``.
+``heap[k]`` is the particle in slot ``k`` and ``hkey[k]`` its event time, stored beside it so that
+sifting reads contiguous memory instead of chasing particles; ``hpos[i]`` is particle ``i``'s slot.
+Ties go to the lower particle index, as in the reference engine's ``(t, i, code)`` order.
+Updating one particle's key is O(log N); the top is ``heap[0]``.
 """
 from numba import njit
 
 
 @njit(cache=True, inline="always")
-def _less(a, b, key):
-    ka = key[a]
-    kb = key[b]
+def _less(ka, a, kb, b):
     return ka < kb or (ka == kb and a < b)
 
 
-@njit(cache=True)
-def sift_up(k, heap, hpos, key):
+@njit(cache=True, inline="always")
+def sift_up(k, heap, hkey, hpos):
     """Move the entry at slot ``k`` towards the root until its parent is smaller."""
     i = heap[k]
+    ki = hkey[k]
     while k > 0:
         parent = (k - 1) >> 1
         p = heap[parent]
-        if not _less(i, p, key):
+        kp = hkey[parent]
+        if not _less(ki, i, kp, p):
             break
         heap[k] = p
+        hkey[k] = kp
         hpos[p] = k
         k = parent
     heap[k] = i
+    hkey[k] = ki
     hpos[i] = k
 
 
-@njit(cache=True)
-def sift_down(k, heap, hpos, key):
+@njit(cache=True, inline="always")
+def sift_down(k, heap, hkey, hpos):
     """Move the entry at slot ``k`` towards the leaves until both children are larger."""
     n = heap.shape[0]
     i = heap[k]
+    ki = hkey[k]
     while True:
         c = 2 * k + 1
         if c >= n:
             break
-        if c + 1 < n and _less(heap[c + 1], heap[c], key):
+        if c + 1 < n and _less(hkey[c + 1], heap[c + 1], hkey[c], heap[c]):
             c += 1
-        child = heap[c]
-        if not _less(child, i, key):
+        if not _less(hkey[c], heap[c], ki, i):
             break
+        child = heap[c]
         heap[k] = child
+        hkey[k] = hkey[c]
         hpos[child] = k
         k = c
     heap[k] = i
+    hkey[k] = ki
     hpos[i] = k
 
 
-@njit(cache=True)
-def update(i, heap, hpos, key):
-    """Restore heap order after ``key[i]`` changed."""
+@njit(cache=True, inline="always")
+def update(i, t, heap, hkey, hpos):
+    """Give particle ``i`` the key ``t`` and restore heap order."""
     k = hpos[i]
-    if k > 0 and _less(i, heap[(k - 1) >> 1], key):
-        sift_up(k, heap, hpos, key)
+    hkey[k] = t
+    if k > 0 and _less(t, i, hkey[(k - 1) >> 1], heap[(k - 1) >> 1]):
+        sift_up(k, heap, hkey, hpos)
     else:
-        sift_down(k, heap, hpos, key)
+        sift_down(k, heap, hkey, hpos)
 
 
 @njit(cache=True)
-def build(heap, hpos, key):
-    """Heapify all particles (Floyd's O(N) construction)."""
+def build(heap, hkey, hpos, key):
+    """Heapify all particles with keys ``key`` (Floyd's O(N) construction)."""
     n = heap.shape[0]
     for i in range(n):
         heap[i] = i
+        hkey[i] = key[i]
         hpos[i] = i
     for k in range(n // 2 - 1, -1, -1):
-        sift_down(k, heap, hpos, key)
+        sift_down(k, heap, hkey, hpos)

@@ -124,7 +124,7 @@ class ReferenceEngine:
         s.counters[COLLISIONS] += 1
         s.counters[EVENTS] += 1
         if len(self.log) < self.log_capacity:
-            self.log.append((i, j, self.origin + t))
+            self.log.append((i, j, float(self.origin + t)))
         self._changed(i, j)
 
     def sync(self, t_abs):

@@ -3,15 +3,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..boundary import KINDS, PERIODIC
+from ..boundary import KINDS, OPEN, PERIODIC
 from .events import ACCUM_NAMES, COUNTER_NAMES
 
 SKIN = 0.5  # refresh when a particle has moved SKIN radii: neighbour shell 1.5 (R_i + R_j)
+DILUTE_SKIN = 0.8  # at packing fractions below 0.3 refreshes dominate; a wider shell pays (bench)
 
 
 @dataclass
 class System:
     """Particle arrays at their own local times, relative to a time origin.
+
+    ``pos``, ``vel``, ``tloc`` and ``rad`` are strided views of one record per particle
+    (:func:`particle_records`), so that predicting against a neighbour touches one cache line.
 
     ``pos[i]`` is particle ``i``'s position at origin-relative time ``tloc[i]``; ``anchor[i]`` is
     where it was last refreshed; ``skin[i]`` is how far it may move from there before the next
@@ -35,14 +39,20 @@ class System:
     accum: np.ndarray = field(default_factory=lambda: np.zeros(len(ACCUM_NAMES), np.float64))
 
     def __post_init__(self):
-        n = self.pos.shape[0]
-        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)
-        self.pos, self.vel, self.rad, self.mass, self.L = map(
-            f64, (self.pos, self.vel, self.rad, self.mass, self.L))
-        if self.tloc is None:
-            self.tloc = np.zeros(n)
+        n = len(self.pos)
+        self.L = np.ascontiguousarray(self.L, dtype=np.float64)
+        rec = particle_records(n, self.dim)
+        d = self.dim
+        # Views into one record per particle: a neighbour's x, v, t and R share a cache line.
+        pos, vel, tloc, rad = rec[:, :d], rec[:, d:2 * d], rec[:, 2 * d], rec[:, 2 * d + 1]
+        pos[:] = self.pos
+        vel[:] = self.vel
+        rad[:] = self.rad
+        tloc[:] = 0.0 if self.tloc is None else self.tloc
+        self.pos, self.vel, self.tloc, self.rad = pos, vel, tloc, rad
+        self.mass = np.ascontiguousarray(self.mass, dtype=np.float64)
         if self.anchor is None:
-            self.anchor = self.pos.copy()
+            self.anchor = np.ascontiguousarray(self.pos, dtype=np.float64)
         if self.skin is None:
             self.skin = choose_skin(self.rad, self.L, self.bc)
         if self.spin is None:
@@ -69,8 +79,23 @@ class System:
         return p
 
 
+def particle_records(n, dim):
+    """A zeroed ``(n, 2d + 2)`` float64 array whose rows start on 64-byte cache-line boundaries."""
+    width = 2 * dim + 2
+    raw = np.zeros(n * width + 8)
+    start = (-raw.ctypes.data % 64) // 8
+    return raw[start:start + n * width].reshape(n, width)
+
+
+def packing_fraction(rad, L):
+    """``Σ v_d R^d / V`` for a bounded box of edges ``L``."""
+    d = len(L)
+    unit = {1: 2.0, 2: np.pi, 3: 4.0 * np.pi / 3.0}[d]
+    return float(unit * np.sum(rad ** d) / np.prod(L))
+
+
 def choose_skin(rad, L, bc):
-    """Refresh distance per particle, ``SKIN·R_i``, shrunk for small periodic boxes.
+    """Refresh distance per particle, ``SKIN·R_i`` (wider when dilute), shrunk for small boxes.
 
     The minimum image taken at prediction time is the colliding image only while
     ``2 R_max + 4 skin_max < L/2`` (REFERENCE.md §1 on images); the scene schema refuses boxes
@@ -80,6 +105,8 @@ def choose_skin(rad, L, bc):
     if rad.size == 0:
         return np.zeros(0)
     f = SKIN
+    if bc != OPEN and packing_fraction(rad, L) < 0.3:
+        f = DILUTE_SKIN
     if bc == PERIODIC:
         rmax = rad.max()
         f = min(f, 0.9 * (L.min() / 2 - 2 * rmax) / (4 * rmax))

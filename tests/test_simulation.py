@@ -1,0 +1,290 @@
+"""The Simulation front end: fast vs reference event by event, checkpoint/resume bit for bit,
+stopping rules, diagnostics and the read-only state."""
+import itertools
+
+import numpy as np
+import pytest
+
+import hsim
+from hsim.io import read_trajectory
+
+# Collisions per case: 10^4 in 2D and 3D; 3000 in 1D, where equal spheres only swap velocities
+# and the reference engine's many refresh events would triple this file's runtime.
+COLLISIONS = {1: 3000, 2: 10**4, 3: 10**4}
+CASES = list(itertools.product([1, 2, 3], ["open", "periodic", "walls"],
+                               ["elastic", "restitution"]))
+
+
+def run_both(scene, until, events):
+    out = {}
+    for engine in ("fast", "reference"):
+        sim = hsim.Simulation(scene, engine=engine, log_capacity=events)
+        status = sim.run(until=until, events=events)
+        out[engine] = (status, sim)
+    return out
+
+
+@pytest.mark.parametrize("dim, box, model", CASES, ids=["-".join(map(str, c)) for c in CASES])
+def test_fast_and_reference_engines_agree_event_by_event(make_gas, dim, box, model):
+    """Random small systems (N = 20..60): the same collisions, in the same order, at the same
+    times; open clusters stop colliding, so they run to t = 15 instead of an event budget."""
+    case = CASES.index((dim, box, model))
+    # N = 20..60; periodic 3D needs N >= 40 for a box above the fast engine's 4·(2R) minimum
+    n = 40 + (7 * case) % 21 if (dim, box) == (3, "periodic") else 20 + (7 * case) % 41
+    scene = make_gas(dim, box, model, n=n, seed=case + 1, e=0.8)
+    until = 15.0 if box == "open" else None
+    budget = COLLISIONS[dim]
+    out = run_both(scene, until, budget)
+    (s_fast, fast), (s_ref, ref) = out["fast"], out["reference"]
+    assert s_fast == s_ref
+    assert s_fast in (("completed", "max_events") if box == "open" else ("max_events",))
+    log_f, log_r = fast.collision_log, ref.collision_log
+    assert len(log_f) == len(log_r) > (20 if box == "open" else budget // 2)
+    assert [c[:2] for c in log_f] == [c[:2] for c in log_r]
+    assert all(i < j for i, j, _ in log_f)
+    tf = np.array([c[2] for c in log_f])
+    tr = np.array([c[2] for c in log_r])
+    np.testing.assert_allclose(tf, tr, rtol=1e-9, atol=0)
+    assert np.all(np.diff(tf) >= 0.0)
+    df, dr = fast.diagnostics(), ref.diagnostics()
+    for key in ("events", "collisions", "wall_events"):
+        assert df[key] == dr[key], key
+    assert (df["wall_events"] > 0) == (box == "walls")
+    assert df["time"] == pytest.approx(dr["time"], rel=1e-9)
+    scale = np.abs(ref.state["position"]).max()
+    np.testing.assert_allclose(fast.state["position"], ref.state["position"], rtol=0,
+                               atol=1e-9 * scale)
+    np.testing.assert_allclose(fast.state["velocity"], ref.state["velocity"], rtol=0,
+                               atol=1e-9 * np.abs(ref.state["velocity"]).max())
+    assert df["energy_dissipated"] == pytest.approx(dr["energy_dissipated"], rel=1e-9, abs=0)
+    np.testing.assert_array_equal(fast.state["collisions"], ref.state["collisions"])
+    assert fast.state["collisions"].sum() == 2 * df["collisions"]
+
+
+# --- checkpoint and resume -------------------------------------------------------------------
+
+def output_scene(make_gas, path):
+    scene = make_gas(2, "periodic", "restitution", n=50, seed=3, e=0.9)
+    scene["run"] = {"until": 4.0}
+    scene["output"] = {"path": str(path), "every": 0.5, "checkpoint_every": 1.0}
+    return scene
+
+
+def assert_same_state(a, b):
+    for key in ("position", "velocity", "collisions"):
+        assert np.array_equal(a.state[key], b.state[key]), key
+    da, db = a.diagnostics(), b.diagnostics()
+    for key in ("events", "collisions", "refreshes", "energy_dissipated", "virial", "time"):
+        assert da[key] == db[key], key
+
+
+def test_checkpoint_resume_is_bitwise_identical(make_gas, tmp_path):
+    """Frames every 0.5, checkpoints every 1.0: a run stopped at t = 2, saved, reloaded and
+    continued to t = 4 ends in exactly the bits of the uninterrupted run to t = 4."""
+    whole = hsim.Simulation(output_scene(make_gas, tmp_path / "whole.h5"))
+    whole.attach_output()
+    assert whole.run(until=4.0) == "completed"
+    whole.close()
+
+    first = hsim.Simulation(output_scene(make_gas, tmp_path / "first.h5"))
+    first.attach_output()
+    assert first.run(until=2.0) == "completed"
+    first.save_checkpoint(tmp_path / "t2.ckpt")
+    first.close()
+
+    resumed = hsim.Simulation.from_checkpoint(tmp_path / "t2.ckpt")
+    assert resumed.time == 2.0 and resumed.frame == 4
+    assert np.array_equal(resumed.state["position"], first.state["position"])
+    resumed.attach_output(tmp_path / "second.h5")
+    assert resumed.run(until=4.0) == "completed"
+    resumed.close()
+    assert whole.diagnostics()["collisions"] > 100
+    assert_same_state(whole, resumed)
+    assert resumed.energy_initial == whole.energy_initial
+    np.testing.assert_array_equal(resumed.momentum_initial, whole.momentum_initial)
+
+
+def test_checkpoint_resume_without_output_is_bitwise_identical(make_gas, tmp_path):
+    """Without a trajectory the only system events are the ends of runs: run(2) then run(4) in
+    one object equals run(2), checkpoint, from_checkpoint, run(4)."""
+    scene = output_scene(make_gas, tmp_path / "unused.h5")
+    one = hsim.Simulation(scene)
+    one.run(until=2.0)
+    one.run(until=4.0)
+    two = hsim.Simulation(scene)
+    two.run(until=2.0)
+    two.save_checkpoint(tmp_path / "t2.ckpt")
+    resumed = hsim.Simulation.from_checkpoint(tmp_path / "t2.ckpt")
+    resumed.run(until=4.0)
+    assert_same_state(one, resumed)
+    summary = resumed.summary()
+    assert summary["collisions"] == one.summary()["collisions"]
+    assert summary["energy_dissipated"] == one.summary()["energy_dissipated"]
+
+
+@pytest.mark.parametrize("engine", ["fast", "reference"])
+def test_resume_through_the_h5md_file_rewrites_the_same_trajectory(make_gas, tmp_path, engine):
+    whole = hsim.Simulation(output_scene(make_gas, tmp_path / "whole.h5"), engine=engine)
+    whole.attach_output()
+    whole.run(until=4.0)
+    whole.close()
+
+    path = tmp_path / "cut.h5"
+    cut = hsim.Simulation(output_scene(make_gas, path), engine=engine)
+    cut.attach_output()
+    cut.run(until=2.0)
+    cut.close()
+    assert len(read_trajectory(path)["time"]) == 5  # t = 0, 0.5, ..., 2
+
+    resumed = hsim.Simulation.from_checkpoint(path, engine=engine)
+    assert resumed.time == 2.0
+    resumed.attach_output(path, resume=True)
+    assert resumed.run(until=4.0) == "completed"
+    resumed.close()
+    assert_same_state(whole, resumed)
+
+    a, b = read_trajectory(tmp_path / "whole.h5"), read_trajectory(path)
+    np.testing.assert_array_equal(a["time"], np.arange(9) * 0.5)
+    for key in ("time", "step", "position", "velocity"):
+        assert np.array_equal(a[key], b[key]), key
+    assert np.array_equal(b["position"][-1], resumed.state["position"])
+
+
+# --- stopping rules, counters, the log -------------------------------------------------------
+
+@pytest.mark.parametrize("engine", ["fast", "reference"])
+def test_max_events_stop_conserves_and_lands_on_the_last_event(make_gas, engine):
+    sim = hsim.Simulation(make_gas(3, "periodic", "elastic", n=40, seed=9), engine=engine,
+                          log_capacity=2000)
+    p0 = sim.diagnostics()["momentum"]
+    scale = np.sum(sim.state["mass"] * np.linalg.norm(sim.state["velocity"], axis=1))
+    for k in range(1, 5):
+        assert sim.run(events=500) == "max_events"
+        d = sim.diagnostics()
+        assert d["events"] == d["collisions"] == 500 * k
+        assert sim.time == sim.collision_log[-1][2]  # stopped exactly at the last collision
+        assert abs(d["kinetic_energy"] - sim.energy_initial) < 1e-13 * sim.energy_initial
+        assert np.max(np.abs(d["momentum"] - p0)) < 1e-14 * scale
+        assert d["max_overlap"] < 1e-12
+    assert len(sim.collision_log) == 2000
+
+
+def test_events_and_until_whichever_comes_first(make_gas):
+    sim = hsim.Simulation(make_gas(2, "periodic", n=40, seed=2))
+    assert sim.run(until=0.5, events=10**6) == "completed"
+    assert sim.time == 0.5
+    events = sim.diagnostics()["events"]
+    assert 0 < events < 10**6
+    assert sim.run(until=100.0, events=7) == "max_events"
+    assert sim.diagnostics()["events"] == events + 7
+    assert 0.5 < sim.time < 100.0
+    with pytest.raises(ValueError, match="until"):
+        sim.run()
+
+
+@pytest.mark.parametrize("engine", ["fast", "reference"])
+def test_free_flight_ends_an_open_run_without_an_end_time(engine):
+    scene = {"dimension": 2, "box": {"kind": "open"},
+             "particles": {"position": [[0.0, 0.0], [3.0, 0.2], [-5.0, 9.0]],
+                           "velocity": [[1.0, 0.0], [-1.0, 0.0], [-1.0, 1.0]]},
+             "run": {"max_events": 100}}
+    sim = hsim.Simulation(scene, engine=engine, log_capacity=10)
+    assert sim.run(events=100) == "free_flight"
+    assert [c[:2] for c in sim.collision_log] == [(0, 1)]
+    assert sim.diagnostics()["collisions"] == 1
+    # relative position (3, 0.2), relative velocity (−2, 0): contact at x = sqrt(1 − 0.2²)
+    assert sim.collision_log[0][2] == pytest.approx((3.0 - np.sqrt(1 - 0.04)) / 2, rel=1e-14)
+
+
+def test_collision_log_keeps_only_the_first_collisions(make_gas):
+    scene = make_gas(2, "walls", "restitution", n=30, seed=5)
+    short = hsim.Simulation(scene, log_capacity=100)
+    short.run(events=600)
+    full = hsim.Simulation(scene, log_capacity=1000)
+    full.run(events=600)
+    n = full.diagnostics()["collisions"]
+    assert 100 < n <= 600 and len(full.collision_log) == n
+    assert short.collision_log == full.collision_log[:100]
+    assert hsim.Simulation(scene).collision_log == []
+
+
+@pytest.mark.parametrize("dim, n, seed", [(2, 30, 1), (2, 30, 4), (3, 30, 6), (3, 50, 25)])
+def test_generated_walled_gases_always_build(make_gas, dim, n, seed):
+    sim = hsim.Simulation(make_gas(dim, "walls", n=n, seed=seed))
+    x, r = sim.state["position"], sim.state["radius"][:, None]
+    assert np.all(x - r >= 0.0) and np.all(x + r <= np.array(sim.scene.box.size))
+
+
+def test_unknown_engine_is_refused(make_gas):
+    with pytest.raises(ValueError, match="engine"):
+        hsim.Simulation(make_gas(2, "periodic"), engine="turbo")
+
+
+# --- diagnostics, summary and state ----------------------------------------------------------
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_diagnostics_fields_and_types(make_gas, dim):
+    sim = hsim.Simulation(make_gas(dim, "walls", "restitution", n=30, seed=dim))
+    sim.run(events=200)
+    d = sim.diagnostics()
+    ints = ("events", "collisions", "wall_events", "refreshes")
+    floats = ("kinetic_energy", "energy_dissipated", "virial", "max_overlap", "time")
+    for key in ints:
+        assert type(d[key]) is int, key
+    for key in floats:
+        assert type(d[key]) is float, key
+    assert isinstance(d["momentum"], np.ndarray) and d["momentum"].shape == (dim,)
+    assert d["momentum"].dtype == np.float64
+    if dim == 3:
+        assert isinstance(d["angular_momentum"], np.ndarray)
+        assert d["angular_momentum"].shape == (3,)
+    else:
+        assert type(d["angular_momentum"]) is float
+        if dim == 1:
+            assert d["angular_momentum"] == 0.0
+    assert d["events"] == d["collisions"] + d["wall_events"] == 200
+    assert d["time"] == sim.time > 0.0
+    st = sim.state
+    assert d["kinetic_energy"] == pytest.approx(0.5 * np.sum(st["mass"][:, None] *
+                                                             st["velocity"] ** 2), rel=1e-14)
+    np.testing.assert_allclose(d["momentum"], (st["mass"][:, None] * st["velocity"]).sum(0),
+                               rtol=0, atol=1e-14)
+    assert d["energy_dissipated"] > 0.0 and d["virial"] > 0.0
+    assert 0.0 <= d["max_overlap"] < 1e-12
+
+
+def test_summary_keys_and_values(make_gas):
+    sim = hsim.Simulation(make_gas(2, "periodic", "restitution", n=40, seed=6))
+    sim.run(until=2.0)
+    s = sim.summary()
+    for key in ("status", "time", "events", "collisions", "wall_s", "cpu_s", "collisions_per_s",
+                "energy_initial", "energy_final", "energy_dissipated", "momentum_drift",
+                "max_overlap", "n_particles"):
+        assert key in s, key
+    assert s["status"] == "completed" and s["time"] == 2.0 and s["n_particles"] == 40
+    assert s["energy_initial"] == pytest.approx(40.0, rel=1e-12)  # N d T / 2 with T = 1, d = 2
+    assert s["energy_final"] + s["energy_dissipated"] == pytest.approx(s["energy_initial"],
+                                                                       rel=1e-12)
+    assert s["momentum_drift"] < 1e-14
+    assert s["collisions"] == s["events"] > 0 and s["wall_s"] > 0 and s["cpu_s"] >= 0
+
+
+@pytest.mark.parametrize("engine", ["fast", "reference"])
+def test_state_arrays_are_read_only(make_gas, engine):
+    sim = hsim.Simulation(make_gas(2, "periodic", n=30, seed=1), engine=engine)
+    sim.run(events=50)
+    st = sim.state
+    assert set(st) == {"position", "velocity", "radius", "mass", "collisions"}
+    before = {k: v.copy() for k, v in st.items()}
+    for key, array in st.items():
+        with pytest.raises(ValueError):
+            array[0] = 123.0
+        with pytest.raises(ValueError):
+            array[...] = 0.0
+    with pytest.raises(ValueError):
+        st["velocity"] *= 2.0
+    for key, array in sim.state.items():
+        np.testing.assert_array_equal(array, before[key])
+    # and the simulation still runs on its own arrays
+    sim.run(events=50)
+    assert sim.diagnostics()["collisions"] == 100
