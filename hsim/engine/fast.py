@@ -8,14 +8,15 @@ import numpy as np
 
 from ..boundary import PERIODIC, WALLS
 from . import cells, queue
-from .events import COLLISIONS, GROW, REACHED, sync_all
+from .base import Engine
+from .events import COLLISIONS, GROW, REACHED
 from ..diagnostics import max_overlap_pairs
 from .loop import make_loop, predict_all
 
 MAX_CELLS_PER_PARTICLE = 4
 
 
-class FastEngine:
+class FastEngine(Engine):
     """Event-driven dynamics of a :class:`~hsim.engine.system.System` in one compiled loop."""
 
     def __init__(self, system, resolver, log_capacity=0):
@@ -42,7 +43,6 @@ class FastEngine:
         self.log_j = np.zeros(log_capacity, np.int64)
         self.log_t = np.zeros(log_capacity, np.float64)
         self.work = np.zeros((2, s.dim))
-        self.origin = 0.0
         self.rebuild()
         self.run(0.0, 0)  # compile (or load from the on-disk cache) before the clock starts
 
@@ -119,17 +119,8 @@ class FastEngine:
         m = min(int(self.s.counters[COLLISIONS]), self.log_i.shape[0])
         return list(zip(self.log_i[:m].tolist(), self.log_j[:m].tolist(), self.log_t[:m].tolist()))
 
-    def sync(self, t_abs):
-        """Advance everyone to absolute time ``t_abs``, make it the time origin, predict afresh."""
-        s = self.s
-        sync_all(t_abs - self.origin, s.pos, s.vel, s.tloc, s.anchor, s.L, s.dim, s.bc)
-        self.origin = t_abs
-        self.rebuild()
-
     def max_overlap(self, p):
         """Largest overlap at positions ``p``; listed pairs suffice, as unlisted ones cannot touch."""
         s = self.s
         return max_overlap_pairs(p, s.rad, s.L, s.dim, s.bc, self.nl, self.nn)
 
-    def next_event_time(self):
-        return float(self.ev_t[self.heap[0]]) if self.s.n else np.inf

@@ -17,13 +17,12 @@ It returns a status from :mod:`hsim.engine.events`: ``REACHED`` (next event at o
 ``t_end``), ``BUDGET`` (``budget`` events of any kind processed), ``GROW`` (a neighbour list
 needs more room; nothing of that event was applied) or ``INVALID`` (a non-finite event time).
 """
-import numpy as np
 from numba import njit
 
 from .. import boundary
 from ..boundary import WALLS
 from ..predict import pair_time, refresh_time
-from ..resolvers import RESTITUTION, USER, restitution_kernel
+from ..resolvers import RESTITUTION, restitution_kernel
 from . import cells, queue
 from .events import (BUDGET, COLLISIONS, DISSIPATED, EVENTS, GROW, INVALID, REACHED,
                      REFRESHES, STALE, VIRIAL, WALL_EVENTS, advance, contact_normal, normal_speed)

@@ -14,11 +14,12 @@ from sortedcontainers import SortedList
 
 from .. import boundary
 from ..predict import pair_times_with, refresh_time
+from .base import Engine
 from .events import (BUDGET, COLLISIONS, DISSIPATED, EVENTS, INVALID, REACHED, REFRESHES,
-                     VIRIAL, WALL_EVENTS, advance, contact_normal, normal_speed, sync_all)
+                     VIRIAL, WALL_EVENTS, advance, contact_normal, normal_speed)
 
 
-class ReferenceEngine:
+class ReferenceEngine(Engine):
     """Exact event-driven dynamics of a :class:`~hsim.engine.system.System` with a resolver."""
 
     def __init__(self, system, resolver, log_capacity=0):
@@ -26,7 +27,6 @@ class ReferenceEngine:
         self.resolver = resolver
         self.log = []
         self.log_capacity = log_capacity
-        self.origin = 0.0
         self.rebuild()
 
     # -- queue -----------------------------------------------------------------------------
@@ -127,13 +127,6 @@ class ReferenceEngine:
             self.log.append((i, j, float(self.origin + t)))
         self._changed(i, j)
 
-    def sync(self, t_abs):
-        """Advance everyone to absolute time ``t_abs``, make it the time origin, predict afresh."""
-        s = self.s
-        sync_all(t_abs - self.origin, s.pos, s.vel, s.tloc, s.anchor, s.L, s.dim, s.bc)
-        self.origin = t_abs
-        self.rebuild()
-
     def max_overlap(self, p):
         """Largest ``1 − r/(R_i + R_j)`` over all pairs at positions ``p``."""
         s = self.s
@@ -146,5 +139,3 @@ class ReferenceEngine:
             worst = max(worst, float(np.max(1.0 - ratio, initial=0.0)))
         return worst
 
-    def next_event_time(self):
-        return self.queue[0][0] if self.queue else np.inf
