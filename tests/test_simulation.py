@@ -288,3 +288,12 @@ def test_state_arrays_are_read_only(make_gas, engine):
     # and the simulation still runs on its own arrays
     sim.run(events=50)
     assert sim.diagnostics()["collisions"] == 100
+
+
+def test_running_backwards_in_time_is_refused(configs):
+    sim = hsim.Simulation.from_yaml(configs / "three_ball_collapse.yaml")
+    sim.run(until=2.0)
+    x = sim.state["position"].copy()
+    with pytest.raises(ValueError, match="run.until"):
+        sim.run(until=1.0)
+    assert np.array_equal(sim.state["position"], x) and sim.time == 2.0
