@@ -115,7 +115,6 @@ def random_gas(
     rng = np.random.default_rng(seed)
     sites = _sites(lattice, box_kind == "periodic", radius)
     position = sites[np.sort(rng.choice(len(sites), size=n, replace=False))]
-    position = position[morton_order(position, box)]
     position = _jiggle(position, lattice, radius, box, box_kind, rng)
     velocity = _thermal(rng.standard_normal((n, dimension)), temperature, mass)
     if melt is not None:
@@ -334,21 +333,6 @@ def _max_packing_fraction(n, phi, radius, dimension, box_kind, box) -> float:
         mid = 0.5 * (low + high)
         low, high = (mid, high) if fits(mid) else (low, mid)
     return low
-
-
-def morton_order(position: np.ndarray, box: np.ndarray, bits: int = 10) -> np.ndarray:
-    """Indices that sort points along a Z-order (Morton) curve over the box.
-
-    Particles close in space then sit close in memory, so the event loop's neighbour look-ups
-    hit the cache more often (measured: 1.06× the collision rate at N = 10^5, η = 0.4).
-    """
-    d = position.shape[1]
-    cells = np.clip((position / box * (1 << bits)).astype(np.int64), 0, (1 << bits) - 1)
-    code = np.zeros(len(position), np.int64)
-    for b in range(bits - 1, -1, -1):
-        for k in range(d):
-            code = (code << 1) | ((cells[:, k] >> b) & 1)
-    return np.argsort(code, kind="stable")
 
 
 def engine_melt(dimension: int, box_kind: str, collisions_per_particle: int) -> Melt:
