@@ -77,6 +77,7 @@ class FastEngine(Engine):
         s = self.s
         self._grid()
         while True:
+            self.nl = None  # free the old lists first: two at once would set the peak memory
             self.nl = np.zeros((s.n, self.cap), np.int32)
             need = cells.build_all(s.anchor, s.rad, s.skin, s.L, s.dim, s.bc, self.gi, self.gf,
                                    self.head, self.nxt, self.prv, self.cellof, self.nl, self.nn)
