@@ -5,6 +5,7 @@ import sys
 
 import numpy as np
 
+from .engine.events import COLLISIONS
 from .errors import SceneError
 
 
@@ -103,7 +104,7 @@ class _Bar:
 
     def update(self, sim):
         self.t.n = min(sim.time if sim.time else 0.0, self.t.total or sim.time)
-        self.t.set_postfix(collisions=int(sim.system.counters[1]), refresh=False)
+        self.t.set_postfix(collisions=int(sim.system.counters[COLLISIONS]), refresh=False)
         self.t.refresh()
 
     def close(self):
