@@ -40,6 +40,12 @@ Three stages, each raising :class:`~hsim.errors.SceneError` with the offending k
    them before anything runs: shapes, lengths, positive finite radii and masses, spheres inside
    walls, no overlaps. Periodic positions are wrapped into ``[0, L)``.
 
+   Limits of double precision and memory are refused as errors of the key that sets them:
+   coordinates and box sides beyond :data:`MAX_EXTENT` smallest diameters, speed components
+   beyond :data:`MAX_SPEED`, generated thermal speeds outside ``[MIN_SPEED, MAX_SPEED]``, a
+   generated ``n`` beyond :func:`max_particles` (int32 indices, physical memory), boxes that
+   cannot hold their largest sphere, and non-text mapping keys (YAML's unquoted ``on:``).
+
 3. ``active_components(scene)`` says which parts of the engine the scene switches on.
 
 Relative paths (``particles.from``, ``output.path``) are relative to the working directory.

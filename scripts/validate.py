@@ -8,9 +8,10 @@ passed, wall_s, ...}]}``. A short markdown report with the tables and figures is
 Sections (REFERENCE.md §4–5; units σ = m = T0 = 1):
 
 1. **Equilibrium** elastic hard spheres in a periodic box, 3D η = 0.1…0.45 and 2D φ = 0.1…0.6.
-   The gas is generated on a lattice and melted: it is equilibrated in stages until the largest
-   Bragg peak ``S(k)/N`` over the box's reciprocal lattice (5 ≤ kσ ≤ 9) is below 0.1 (a
-   crystal has ≳ 0.3, a fluid of N = 1000 ~0.03), which is a check of its own. Then a
+   The gas is generated on a lattice and melted: it is equilibrated in stages of 20 collisions
+   per particle, at least 100 (200 in the full run) and until the largest Bragg peak ``S(k)/N``
+   over the box's reciprocal lattice (5 ≤ kσ ≤ 9) is below 0.1 (the η = 0.55 crystal has
+   0.8, a fluid of N = 1000 ~0.03), which is a check of its own. Then a
    production run in B blocks of equal collision counts gives, with error bars from the block
    scatter (standard error of the mean):
 
@@ -42,9 +43,12 @@ Sections (REFERENCE.md §4–5; units σ = m = T0 = 1):
    Tolerance: 1 % (the Sonine theory and Enskog at these low densities) + 3 standard errors of
    the replica mean.
 
-3. **Error against run time** (elastic, periodic, 3D η = 0.3 and 2D φ = 0.4, N = 1000): the
-   relative energy error and the momentum drift (``summary()``) at logarithmically spaced
-   collision counts, against collisions and wall time; figure and table. Bounds: energy, a
+3. **Error against run time** (elastic, periodic, 3D η = 0.3 and 2D φ = 0.4, N = 1000, σ = 1;
+   and 3D with σ = 1.1 as a control, see below): the relative energy error and the momentum
+   drift (``summary()``) at logarithmically spaced collision counts, against collisions and
+   wall time; figure and table. With σ = 1 every contact distance lies on a power of two,
+   where rounding is one-sided; the energy error then grows linearly (a bias of ~1.5 ulp of a
+   particle's energy per collision) instead of as a random walk. Bounds: energy, a
    worst case of 10 ulp of the two colliding particles' energy per collision, all of one sign:
    ``|ΔE/E| ≤ 20 ε C/N``; momentum, a random walk of 10 ulp per collision:
    ``drift ≤ 10 ε √(2C)/N`` (``ε = 2.2e-16``, C collisions).
@@ -80,9 +84,9 @@ from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-import hsim  # noqa: E402
+import hsim
 
 EPS = float(np.finfo(float).eps)
 SIGMA = 1.0  # diameter; radius 0.5, mass 1, T0 = 1 throughout
@@ -360,10 +364,13 @@ def equilibrium_point(rec, cfg, dim, phi):
     t_start = time.perf_counter()
     sim = hsim.Simulation(gas_scene(n, phi, dim, seed=100 + int(1000 * phi) + dim))
     box = np.asarray(sim.scene.box.size)
-    # melt: stages of `eq_melt` collisions per particle until no Bragg peak is left
+    # melt: stages of `eq_melt` collisions per particle until no Bragg peak is left, and at
+    # least `eq_min` in all: at η = 0.45, 25 collisions per particle after the melt left the
+    # identity at 1.0020 ± 0.0007 (measured), 200 gave 1.0000 ± 0.0005 (not yet equilibrium)
     stages = 0
     peak = bragg_peak(sim.state["position"], box)
-    while stages < cfg["eq_melt_max_stages"] and (stages == 0 or peak >= 0.1):
+    while stages < cfg["eq_melt_max_stages"] and (stages * cfg["eq_melt"] < cfg["eq_min"]
+                                                  or peak >= 0.1):
         sim.run(events=cfg["eq_melt"] * n // 2)
         stages += 1
         peak = bragg_peak(sim.state["position"], box)
@@ -546,15 +553,20 @@ def plot_cooling(curves, cfg):
 def error_vs_time(rec, cfg, figures):
     rec.start("Error against run time (elastic, periodic, N = 1000)")
     series = []
-    for dim, phi in ((3, 0.3), (2, 0.4)):
-        series.append(error_series(rec, cfg, dim, phi))
+    for dim, phi, radius in ((3, 0.3, 0.5), (2, 0.4, 0.5), (3, 0.3, 0.55)):
+        series.append(error_series(rec, cfg, dim, phi, radius))
     figures["error"] = plot_error(series, cfg)
     return series
 
 
-def error_series(rec, cfg, dim, phi):
+def error_series(rec, cfg, dim, phi, radius):
+    """One elastic run sampled at log-spaced collision counts. ``radius`` 0.55 (σ = 1.1) is a
+    control: with σ = 1 every contact distance sits on a power of two, where rounding is
+    one-sided, and the energy error grows systematically (see the report)."""
     n = 1000
-    sim = hsim.Simulation(gas_scene(n, phi, dim, seed=7))
+    scene = gas_scene(n, phi, dim, seed=7)
+    scene["particles"]["radius"] = radius
+    sim = hsim.Simulation(scene)
     sim.run(events=1)  # compile and warm up outside the clock
     rows = []
     target = cfg["err_collisions"]
@@ -570,7 +582,7 @@ def error_series(rec, cfg, dim, phi):
     wall = time.perf_counter() - t0
     last = rows[-1]
     c = last["collisions"]
-    label = f"{dim}D φ={phi:g}"
+    label = f"{dim}D φ={phi:g} σ={2 * radius:g}"
     rec.below(f"{label} |ΔE/E| after {c:.0e} collisions", last["energy_error"],
               20 * EPS * c / n, wall / 2, ulp_per_collision=last["energy_error"] * n / (2 * EPS * c))
     rec.below(f"{label} momentum drift after {c:.0e}", last["momentum_drift"],
@@ -580,7 +592,8 @@ def error_series(rec, cfg, dim, phi):
     y = np.log([max(r["energy_error"], 1e-300) for r in rows[2:]])
     exponent = float(np.polyfit(x, y, 1)[0]) if len(x) > 2 else float("nan")
     return {"dim": dim, "phi": phi, "n": n, "rows": rows, "exponent": exponent,
-            "rate": c / last["wall_s"]}
+            "rate": c / last["wall_s"], "sigma": 2 * radius,
+            "label": f"{dim}D σ={2 * radius:g}"}
 
 
 def plot_error(series, cfg):
@@ -595,9 +608,9 @@ def plot_error(series, cfg):
         p = np.array([r["momentum_drift"] for r in s["rows"]])
         for ax, x in ((axes[0], c), (axes[1], w)):
             line, = ax.loglog(x, np.maximum(e, 1e-18), "o-", ms=3,
-                              label=f"|ΔE/E| {s['dim']}D")
+                              label=f"|ΔE/E| {s['label']}")
             ax.loglog(x, np.maximum(p, 1e-18), "s--", ms=3, color=line.get_color(),
-                      label=f"momentum drift {s['dim']}D")
+                      label=f"momentum drift {s['label']}")
     c = np.logspace(3, math.log10(cfg["err_collisions"]), 50)
     axes[0].loglog(c, 20 * EPS * c / 1000, "k:", lw=1, label="20εC/N (energy bound)")
     axes[0].loglog(c, 10 * EPS * np.sqrt(2 * c) / 1000, "k-.", lw=1,
@@ -724,14 +737,15 @@ def extreme(rec, cfg, figures):
                             ("fcc", fcc(4, math.pi / (3 * math.sqrt(2))))):
         t0 = time.perf_counter()
         sim = explicit(3, {"kind": "periodic", "size": [side] * 3}, x, thermal(len(x), 3, 2))
+        message = ""
         try:
             status = run_limited(sim, wall_limit, until=1.0)
         except hsim.SimulationError as err:
-            status = f"error: {err}"[:60]
-        clear = status != "stalled"
+            status, message = "SimulationError", str(err)
+        clear = status != "stalled"  # run_limited's own wall-clock stall: a hang
         rec.add(f"{name} lattice at contact (periodic, elastic)", status,
-                "completed or a clear error", f"{wall_limit:g} s", clear,
-                time.perf_counter() - t0, time=sim.time,
+                "completed or an error", f"{wall_limit:g} s", clear,
+                time.perf_counter() - t0, time=sim.time, message=message,
                 collisions=sim.summary()["collisions"])
     # -- grazing --
     t0 = time.perf_counter()
@@ -908,18 +922,19 @@ def _save(fig, cfg, name):
 def write_report(path, checks, cfg, figures, sections, total_wall):
     path = Path(path)
     lines = [f"# hsim validation report ({'quick' if cfg['quick'] else 'full'} run)", ""]
-    lines += [f"`{' '.join(cfg['argv'])}` — {len(checks)} checks, "
-              f"**{sum(c.passed for c in checks)} passed, {sum(not c.passed for c in checks)} "
-              f"failed**, {total_wall / 60:.1f} min wall on {cfg['machine']}.", "",
-              "Generated by `scripts/validate.py` (its docstring gives every formula and "
-              "tolerance); all numbers below are measured. Units: σ = m = T0 = 1.", ""]
+    lines += [(f"`{' '.join(cfg['argv'])}` — {len(checks)} checks, "
+               f"**{sum(c.passed for c in checks)} passed, {sum(not c.passed for c in checks)} "
+               f"failed**, {total_wall / 60:.1f} min wall on {cfg['machine']}."), "",
+              ("Generated by `scripts/validate.py` (its docstring gives every formula and "
+               "tolerance); all numbers below are measured. Units: σ = m = T0 = 1."), ""]
     for section in dict.fromkeys(c.section for c in checks):
         rows = [c for c in checks if c.section == section]
         lines += [f"## {section}", "", "| check | measured | expected | tolerance | result | wall s |",
                   "|---|---|---|---|---|---|"]
         for c in rows:
-            lines.append(f"| {c.name} | {fmt(c.measured)} | {fmt(c.expected)} | "
-                         f"{fmt(c.tolerance)} | {'PASS' if c.passed else '**FAIL**'} | "
+            cells = [c.name, fmt(c.measured), fmt(c.expected), fmt(c.tolerance)]
+            cells = [x.replace("|", "\\|") for x in cells]
+            lines.append(f"| {' | '.join(cells)} | {'PASS' if c.passed else '**FAIL**'} | "
                          f"{c.wall_s:.1f} |")
         lines.append("")
         key = {"Equilibrium": "equilibrium", "Homogeneous": "cooling", "Error": "error"}
@@ -937,20 +952,23 @@ def write_report(path, checks, cfg, figures, sections, total_wall):
 
 
 def error_table(series):
-    lines = ["| dim | collisions | wall s | |ΔE/E| | momentum drift | max overlap |",
+    lines = ["| run | collisions | wall s | \\|ΔE/E\\| | momentum drift | max overlap |",
              "|---|---|---|---|---|---|"]
     for s in series:
         rows = s["rows"]
         pick = sorted({0, len(rows) // 3, 2 * len(rows) // 3, len(rows) - 1})
         for i in pick:
             r = rows[i]
-            lines.append(f"| {s['dim']}D | {r['collisions']:.3g} | {r['wall_s']:.2f} | "
+            lines.append(f"| {s['label']} | {r['collisions']:.3g} | {r['wall_s']:.2f} | "
                          f"{r['energy_error']:.2e} | {r['momentum_drift']:.2e} | "
                          f"{r['max_overlap']:.1e} |")
     lines += ["", "Growth of |ΔE/E| with C (log-log slope): " + ", ".join(
-        f"{s['dim']}D {s['exponent']:.2f}" for s in series) + " (0.5 = random walk, "
-        "1 = systematic); speed " + ", ".join(f"{s['dim']}D {s['rate']:.3g} coll/s"
-                                              for s in series) + ".", ""]
+        f"{s['label']} {s['exponent']:.2f}" for s in series) + " (0.5 = random walk, "
+        "1 = systematic). Energy error per collision in ulp of a particle's energy, "
+        "|ΔE/E|·N/(εC): " + ", ".join(
+            f"{s['label']} {s['rows'][-1]['energy_error'] * s['n'] / (EPS * s['rows'][-1]['collisions']):.2f}"
+            for s in series) + ". Speed " + ", ".join(f"{s['label']} {s['rate']:.3g} coll/s"
+                                                     for s in series) + ".", ""]
     return lines
 
 
@@ -964,10 +982,10 @@ def machine():
 def git_commit():
     try:
         out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                             text=True, cwd=Path(__file__).parent, timeout=10)
+                             text=True, cwd=Path(__file__).parent, timeout=10, check=False)
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
                                capture_output=True, text=True, cwd=Path(__file__).parent,
-                               timeout=10).stdout.strip()
+                               timeout=10, check=False).stdout.strip()
         return out.stdout.strip() + ("+changes" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         return ""
@@ -977,12 +995,15 @@ def git_commit():
 
 SETTINGS = {
     # quick: < 10 minutes on a loaded 2-core machine
-    True: {"eq_n": 1000, "eq_melt": 20, "eq_melt_max_stages": 10, "eq_blocks": 20,
-           "eq_per_block": 25, "cool_n": 1000, "cool_replicas": 6, "err_collisions": 3 * 10 ** 6,
+    True: {"eq_n": 1000, "eq_melt": 20, "eq_min": 100, "eq_melt_max_stages": 15,
+           "eq_blocks": 20,
+           "eq_per_block": 50, "cool_n": 1000, "cool_replicas": 12,
+           "err_collisions": 3 * 10 ** 6,
            "err_points": 12, "x_events": 300_000, "x_ratio_events": 20_000, "long": 10 ** 7,
            "stall_limit": 30.0},
-    False: {"eq_n": 2000, "eq_melt": 20, "eq_melt_max_stages": 25, "eq_blocks": 40,
-            "eq_per_block": 100, "cool_n": 2000, "cool_replicas": 16,
+    False: {"eq_n": 2000, "eq_melt": 20, "eq_min": 200, "eq_melt_max_stages": 30,
+            "eq_blocks": 40,
+            "eq_per_block": 250, "cool_n": 2000, "cool_replicas": 24,
             "err_collisions": 3 * 10 ** 7, "err_points": 16, "x_events": 2 * 10 ** 6,
             "x_ratio_events": 50_000, "long": 10 ** 8, "stall_limit": 60.0},
 }

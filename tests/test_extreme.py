@@ -15,7 +15,8 @@ hang (every run is guarded by an alarm), and where there is an exact answer, tha
   ``scripts/validate.py --extreme``);
 - e = 0; N = 1, N = 2 (exact trajectories) and N = 0 (a SceneError).
 
-Known engine defects are ``xfail(strict=True)`` tests with the reproducer in the reason.
+Engine defects found here are ``xfail(strict=True)`` tests with the reproducer in the reason
+until fixed (the jammed lattices and the empty event budgets were; none is open).
 """
 import math
 import signal
@@ -242,28 +243,38 @@ def test_simple_cubic_cluster_at_contact_runs_and_flies_apart():
     assert times[0] == 0.0 and times[-1] > 0.1  # collisions at contact first, then time moves
 
 
-def test_periodic_simple_cubic_lattice_at_contact_stops_with_a_clear_error():
+def stops_as_stalled(sim, until):
+    """The run raises SimulationError naming the stall, promptly, with the state intact."""
+    with no_hang(30), pytest.raises(hsim.SimulationError, match="stalled at t = "):
+        sim.run(until=until)
+    assert sim.status == "stalled" and sim.time < until
+    check_sound(sim)
+
+
+def test_periodic_simple_cubic_lattice_at_contact_stops_as_stalled():
+    # each row is a ring of touching spheres: velocity exchanges round it never end, at t = 0
     m = 6
     grid = np.stack(np.meshgrid(*[np.arange(m)] * 3, indexing="ij"), -1).reshape(-1, 3) + 0.5
     sim = simulation(3, {"kind": "periodic", "size": [float(m)] * 3}, grid,
                      thermal(len(grid), 3, 2))
-    with no_hang(5):
-        try:
-            status = sim.run(until=2.0)
-        except hsim.SimulationError:
-            return
-    assert status != "completed" or sim.time == 2.0
+    stops_as_stalled(sim, 2.0)
+    assert sim.time == 0.0
 
 
-def test_fcc_lattice_at_contact_stops_with_a_clear_error():
+def test_fcc_lattice_at_contact_stops_as_stalled():
+    # jammed: every sphere caged by twelve touching ones; collisions come ~1e-19 apart
     x, side = fcc(4, math.pi / (3 * math.sqrt(2)))
     sim = simulation(3, {"kind": "periodic", "size": [side] * 3}, x, thermal(len(x), 3, 1))
-    with no_hang(5):
-        try:
-            status = sim.run(until=1.0)
-        except hsim.SimulationError:
-            return
-    assert status != "completed" or sim.summary()["collisions"] < 10 ** 6
+    stops_as_stalled(sim, 1.0)
+    assert sim.time < 1e-9
+
+
+def test_touching_rods_on_a_ring_stop_as_stalled():
+    # the 400 rods of tests/test_engine.py::test_dense_1d_line_and_touching_start, run by time
+    n = 400
+    x = (np.arange(n) + 0.5)[:, None]
+    sim = simulation(1, {"kind": "periodic", "size": [float(n)]}, x, thermal(n, 1, 3))
+    stops_as_stalled(sim, 1.0)
 
 
 def test_jammed_triangular_lattice_at_contact_with_restitution_stops_as_a_collapse():
@@ -419,11 +430,15 @@ def test_one_particle_in_an_open_box_ends_in_free_flight():
         assert sim.run(events=10) == "free_flight"
 
 
-def test_one_moving_particle_in_a_periodic_box_with_an_event_budget_returns():
-    sim = simulation(3, {"kind": "periodic", "size": [5.0, 5.0, 5.0]}, [[1, 1, 1]],
-                     [[0.3, 0.2, 0.1]])
-    with no_hang(5):
-        sim.run(events=10)
+@pytest.mark.parametrize("position, velocity", [
+    ([[1, 1, 1]], [[0.3, 0.2, 0.1]]),                      # one sphere, periodic
+    ([[1, 1, 1], [1, 3, 1]], [[0.3, 0.2, 0.1]] * 2),       # two moving in parallel
+])
+def test_nothing_to_collide_with_an_event_budget_ends_in_free_flight(position, velocity):
+    sim = simulation(3, {"kind": "periodic", "size": [5.0, 5.0, 5.0]}, position, velocity)
+    with no_hang(30):
+        assert sim.run(events=10) == "free_flight"
+    assert math.isfinite(sim.time) and sim.summary()["events"] == 0
 
 
 def test_one_particle_at_rest_with_an_event_budget_stays_finite():
