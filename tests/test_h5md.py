@@ -600,3 +600,49 @@ def _child(mode, path):
 
 if __name__ == "__main__":
     _child(sys.argv[1], sys.argv[2])
+
+
+def test_per_frame_elements_round_trip_and_survive_a_resume(tmp_path):
+    # a merging run: ids, masses and radii change per frame; absent rows hold id -1 and NaN
+    path = str(tmp_path / "merge.h5")
+    kw = dict(scene_yaml="name: merging\n", dimension=D, box_kind="open", box_size=None,
+              mass=np.ones(N), radius=np.full(N, 0.5), ids=np.arange(N),
+              observables=OBSERVABLES, checkpoint_template=make_checkpoint(0),
+              per_frame={"id": (), "mass": (), "radius": (), "orientation": (4,)})
+
+    def frame(i):
+        ids = np.arange(N)
+        ids[:i] = -1
+        pos = frame_position(i)
+        pos[:i] = np.nan
+        return ids, pos, {"id": ids, "mass": np.where(ids >= 0, 1.0 + i, np.nan),
+                          "radius": np.where(ids >= 0, 0.5, np.nan),
+                          "orientation": np.tile([1.0, 0, 0, i], (N, 1))}
+
+    with H5MDWriter(path, **kw) as w:
+        for i in range(4):
+            ids, pos, extra = frame(i)
+            w.write_frame(i, 0.5 * i, pos, frame_velocity(i), frame_observables(i), extra)
+            if i == 1:
+                w.write_checkpoint(make_checkpoint(1))
+        with pytest.raises(ValueError, match="per-frame elements"):
+            w.write_frame(9, 9.0, frame_position(9), frame_velocity(9), frame_observables(9))
+    traj = read_trajectory(path)
+    assert traj["id"].dtype == np.int64 and traj["id"][3].tolist() == [-1] * 3 + [3, 4, 5, 6]
+    np.testing.assert_array_equal(traj["orientation"][2, :, 3], 2.0)
+    with open_for_read(path) as f:
+        assert "mass" in f[h5md.TRAJ] and isinstance(f[h5md.TRAJ]["mass"], h5py.Group)
+    header = h5md.read_header(path)
+    assert header["per_frame"]["orientation"] == (4,) and header["id"].tolist() == list(range(N))
+    last = read_last_frame(path)  # only the particles present in the last frame
+    assert last["id"].tolist() == [3, 4, 5, 6] and last["mass"].tolist() == [4.0] * 4
+    assert np.isfinite(last["position"]).all()
+    # resume after the checkpoint of frame 1: frames 2, 3 are dropped, then rewritten
+    with H5MDWriter(path, resume=True, **kw) as w:
+        assert w.n_frames == 2
+        for i in (2, 3):
+            ids, pos, extra = frame(i)
+            w.write_frame(i, 0.5 * i, pos, frame_velocity(i), frame_observables(i), extra)
+    again = read_trajectory(path)
+    for key in ("id", "mass", "position", "orientation"):
+        np.testing.assert_array_equal(again[key], traj[key])

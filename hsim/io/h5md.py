@@ -12,6 +12,7 @@ with zeros because MDAnalysis only reads 3-D boxes)::
         position/{step (F,) int64, time (F,) float64, value (F, N, 3) float64}
         velocity/{step, time, value (F, N, 3)}
         mass (N,), radius (N,), id (N,)
+        <name>/{step, time, value (F, N, ...)}   per-frame particle elements (``per_frame``)
     observables/<name>/{step, time, value (F,) or (F, k)}
     parameters/scene               the resolved scene YAML; attrs dimension=d, box_kind, box_size
     checkpoint/                    the checkpoint stack, see :mod:`hsim.io.checkpoint`
@@ -20,7 +21,12 @@ Every ``step``/``time`` pair is one dataset pair: the others are HDF5 hard links
 ``position/step`` and ``position/time``, as H5MD allows. ``box/edges`` is time-dependent rather than
 a fixed dataset because MDAnalysis reads ``edges/value[frame]``. The edge of a padded axis is 1.0;
 ``walls`` boxes have boundary "none"; an open box has, per frame, the size of the bounding box of
-its spheres (boundary "none"). No unit attributes are written. MDAnalysis (2.x) has no H5MD
+its spheres (boundary "none"). No unit attributes are written.
+
+Scenes whose particles change declare ``per_frame`` elements: time-dependent per-particle data
+such as body ids and orientations of aggregates, or, when spheres merge, ``id``, ``mass`` and
+``radius`` themselves. A per-frame ``id``/``mass``/``radius`` replaces the fixed dataset of that
+name (H5MD allows either); rows of absent particles hold id −1 and NaN elsewhere. MDAnalysis (2.x) has no H5MD
 topology parser and its minimal one chokes on ``convert_units``, so load with::
 
     MDAnalysis.Universe(path, format="H5MD", topology_format="MINIMAL", n_atoms=N,
@@ -63,9 +69,14 @@ class _Layout:
     box_size: tuple[float, ...] | None
     n: int
     observables: tuple[tuple[str, tuple[int, ...]], ...]
+    per_frame: tuple[tuple[str, tuple[int, ...]], ...] = ()
 
 
-def _make_layout(dimension, box_kind, box_size, n, observables) -> _Layout:
+INTEGER_ELEMENTS = ("id", "body")  # per-frame elements stored as int64 (fill −1)
+FIXED = ("mass", "radius", "id")  # per-particle datasets, fixed unless declared per frame
+
+
+def _make_layout(dimension, box_kind, box_size, n, observables, per_frame=()) -> _Layout:
     if dimension not in (1, 2, 3):
         raise ValueError(f"dimension must be 1, 2 or 3, not {dimension!r}")
     if box_kind not in BOX_KINDS:
@@ -79,7 +90,13 @@ def _make_layout(dimension, box_kind, box_size, n, observables) -> _Layout:
     if not isinstance(observables, Mapping):
         observables = {name: () for name in observables}
     shapes = tuple(sorted((str(k), tuple(int(x) for x in v)) for k, v in observables.items()))
-    return _Layout(int(dimension), box_kind, size, int(n), shapes)
+    if not isinstance(per_frame, Mapping):
+        per_frame = dict(per_frame)
+    reserved = {"position", "velocity", "box"}
+    if reserved & set(per_frame):
+        raise ValueError(f"per_frame: {sorted(reserved & set(per_frame))} are reserved names")
+    frames = tuple(sorted((str(k), tuple(int(x) for x in v)) for k, v in per_frame.items()))
+    return _Layout(int(dimension), box_kind, size, int(n), shapes, frames)
 
 
 class H5MDWriter:
@@ -87,6 +104,8 @@ class H5MDWriter:
 
     ``observables`` is a list of names of scalar observables, or a mapping from name to the
     shape of one value (``()`` for a scalar, ``(k,)`` for a vector); every frame must give each.
+    ``per_frame`` maps names of time-dependent per-particle elements to the shape of one
+    particle's value (``()``, ``(3,)``, ``(4,)``); every frame must give each as ``(N, ...)``.
     ``checkpoint_template`` is a checkpoint dict (e.g. the initial state) whose counter,
     accumulator and per-particle names, shapes and dtypes every later checkpoint must share:
     SWMR forbids creating datasets after the start. Without it checkpoints carry no extras.
@@ -110,9 +129,11 @@ class H5MDWriter:
                  box_kind: str, box_size: np.ndarray | None, mass, radius, ids,
                  observables: Sequence[str] | Mapping[str, tuple[int, ...]],
                  resume: bool = False, checkpoint_template: Mapping[str, Any] | None = None,
-                 author: str | None = None):
+                 author: str | None = None,
+                 per_frame: Mapping[str, tuple[int, ...]] | None = None):
         self.path = os.fspath(path)
-        self._layout = _make_layout(dimension, box_kind, box_size, len(mass), observables)
+        self._layout = _make_layout(dimension, box_kind, box_size, len(mass), observables,
+                                    per_frame or {})
         schema = (None if checkpoint_template is None
                   else CheckpointSchema.from_checkpoint(checkpoint_template))
         if resume:
@@ -122,7 +143,8 @@ class H5MDWriter:
             schema = schema or CheckpointSchema.empty(self._layout.n, self._layout.dimension)
             self._file = _create(self.path, self._layout, scene_yaml, particles, schema,
                                  author or _default_author())
-        self._radius = self._file[TRAJ]["radius"][()]
+        traj = self._file[TRAJ]
+        self._radius = traj["radius"][()] if isinstance(traj["radius"], h5py.Dataset) else None
         self._n_frames = _complete_frames(self._file)
 
     @property
@@ -136,8 +158,10 @@ class H5MDWriter:
         return checkpoint_count(self._file[GROUP])
 
     def write_frame(self, step: int, time: float, position: np.ndarray, velocity: np.ndarray,
-                    observables: Mapping[str, Any] | None = None) -> None:
-        """Append one frame (positions and velocities ``(N, d)``, every observable) and flush."""
+                    observables: Mapping[str, Any] | None = None,
+                    per_frame: Mapping[str, Any] | None = None) -> None:
+        """Append one frame (positions and velocities ``(N, d)``, every observable and
+        per-frame element) and flush."""
         if not np.isfinite(time) or step < 0:
             raise ValueError(f"frames need a finite time and a step >= 0, not {time!r}, {step!r}")
         row = self._n_frames
@@ -145,8 +169,13 @@ class H5MDWriter:
         writes = [
             (traj["position/value"], self._padded(position, "position")),
             (traj["velocity/value"], self._padded(velocity, "velocity")),
-            (traj["box/edges/value"], self._edges(np.asarray(position, dtype=np.float64))),
         ]
+        elements = self._checked_per_frame(per_frame or {})
+        radius = elements.get("radius", self._radius)
+        writes.append((traj["box/edges/value"],
+                       self._edges(np.asarray(position, dtype=np.float64), radius)))
+        for name, value in elements.items():
+            writes.append((traj[name]["value"], value))
         for name, value in self._checked_observables(observables or {}).items():
             writes.append((self._file["observables"][name]["value"], value))
         writes += [(traj["position/step"], int(step)), (traj["position/time"], float(time))]
@@ -176,14 +205,30 @@ class H5MDWriter:
             raise ValueError(f"{what} has shape {array.shape}, expected {expected}")
         return _pad(array, 0.0)
 
-    def _edges(self, position: np.ndarray) -> np.ndarray:
+    def _edges(self, position: np.ndarray, radius: np.ndarray) -> np.ndarray:
         if self._layout.box_size is not None:
             return _pad(np.array(self._layout.box_size), 1.0)
-        if self._layout.n == 0:
+        present = np.isfinite(radius) & np.all(np.isfinite(position), axis=1)
+        if not present.any():
             return np.ones(PAD)
-        r = self._radius[:, None]
-        extent = (position + r).max(axis=0) - (position - r).min(axis=0)
+        r, p = radius[present, None], position[present]
+        extent = (p + r).max(axis=0) - (p - r).min(axis=0)
         return _pad(np.where(extent > 0, extent, 1.0), 1.0)
+
+    def _checked_per_frame(self, values: Mapping[str, Any]) -> dict[str, np.ndarray]:
+        shapes = dict(self._layout.per_frame)
+        if set(values) != set(shapes):
+            raise ValueError(f"per-frame elements {sorted(values)} do not match the declared "
+                             f"{sorted(shapes)}")
+        checked = {}
+        for name, value in values.items():
+            dtype = np.int64 if name in INTEGER_ELEMENTS else np.float64
+            value = np.asarray(value, dtype=dtype)
+            if value.shape != (self._layout.n, *shapes[name]):
+                raise ValueError(f"per-frame {name!r} has shape {value.shape}, declared "
+                                 f"{(self._layout.n, *shapes[name])}")
+            checked[name] = value
+        return checked
 
     def _checked_observables(self, observables: Mapping[str, Any]) -> dict[str, np.ndarray]:
         shapes = dict(self._layout.observables)
@@ -247,8 +292,12 @@ def _write_layout(f: h5py.File, layout: _Layout, scene_yaml: str,
     observables = f.create_group("observables")
     for name, shape in layout.observables:
         _element(observables, name, shape, clock)
+    for name, shape in layout.per_frame:
+        dtype = np.int64 if name in INTEGER_ELEMENTS else np.float64
+        _element(traj, name, (layout.n, *shape), clock, dtype)
     for name, values in particles.items():
-        traj.create_dataset(name, data=values)
+        if name not in dict(layout.per_frame):
+            traj.create_dataset(name, data=values)
 
     params = f.create_group("parameters")
     scene = params.create_dataset("scene", data=scene_yaml, dtype=h5py.string_dtype())
@@ -258,13 +307,14 @@ def _write_layout(f: h5py.File, layout: _Layout, scene_yaml: str,
 
 
 def _element(parent: h5py.Group, name: str, shape: tuple[int, ...],
-             clock: h5py.Group | None = None) -> h5py.Group:
+             clock: h5py.Group | None = None, dtype=np.float64) -> h5py.Group:
     """An H5MD time-dependent element; ``step``/``time`` are hard links to ``clock``'s if given."""
     group = parent.create_group(name)
     row_bytes = 8 * int(np.prod(shape, dtype=np.int64))
     rows = max(1, min(1024, 16384 // max(row_bytes, 1)))
     group.create_dataset("value", shape=(0, *shape), maxshape=(None, *shape),
-                         chunks=(rows, *shape), dtype=np.float64)
+                         chunks=(rows, *shape), dtype=dtype,
+                         fillvalue=-1 if np.issubdtype(dtype, np.integer) else np.nan)
     if clock is None:
         for key, dtype, fill in (("step", np.int64, -1), ("time", np.float64, np.nan)):
             group.create_dataset(key, shape=(0,), maxshape=(None,), chunks=(1024,), dtype=dtype,
@@ -312,7 +362,7 @@ def _open_swmr_write(path: str) -> h5py.File:
 
 def _check_layout(f: h5py.File, layout: _Layout) -> None:
     found = _layout_of(f)
-    for field in ("dimension", "box_kind", "box_size", "n", "observables"):
+    for field in ("dimension", "box_kind", "box_size", "n", "observables", "per_frame"):
         if getattr(found, field) != getattr(layout, field):
             raise ValueError(f"cannot resume {f.filename}: {field} is {getattr(found, field)} "
                              f"in the file, {getattr(layout, field)} in the arguments")
@@ -378,7 +428,21 @@ def _elements(f: h5py.File) -> list[h5py.Group]:
     """Every time-dependent element of the file."""
     traj = f[TRAJ]
     return [traj["position"], traj["velocity"], traj["box/edges"],
-            *f["observables"].values()]
+            *(traj[name] for name, _ in _per_frame_of(f)), *f["observables"].values()]
+
+
+def _per_frame_of(f: h5py.File) -> tuple[tuple[str, tuple[int, ...]], ...]:
+    """The per-frame particle elements of a file: groups of the trajectory besides the core."""
+    traj = f[TRAJ]
+    return tuple(sorted((name, traj[name]["value"].shape[2:]) for name in traj
+                        if name not in ("position", "velocity", "box")
+                        and isinstance(traj[name], h5py.Group)))
+
+
+def _particle_field(traj: h5py.Group, name: str, row: int) -> np.ndarray:
+    """A fixed per-particle dataset, or frame ``row`` of it when it is per frame."""
+    item = traj[name]
+    return item[()] if isinstance(item, h5py.Dataset) else item["value"][row]
 
 
 def _complete_frames(f: h5py.File) -> int:
@@ -398,7 +462,7 @@ def _layout_of(f: h5py.File) -> _Layout:
     box_size = tuple(float(x) for x in scene.attrs["box_size"]) or None
     observables = {name: group["value"].shape[1:] for name, group in f["observables"].items()}
     return _make_layout(int(scene.attrs["dimension"]), _text(scene.attrs["box_kind"]), box_size,
-                        len(f[TRAJ]["mass"]), observables)
+                        f[TRAJ]["position/value"].shape[1], observables, _per_frame_of(f))
 
 
 def _text(value) -> str:
@@ -413,7 +477,9 @@ def read_header(path: str | os.PathLike) -> dict[str, Any]:
     """The fixed part of a trajectory.
 
     Returns ``dict(dimension, box_kind, box_size ((d,) or None), n, observables {name: shape},
-    scene_yaml, mass, radius, id, n_frames, time_range ((first, last) or None), n_checkpoints)``.
+    scene_yaml, mass, radius, id, n_frames, time_range ((first, last) or None), n_checkpoints,
+    per_frame {name: shape})``; a per-frame ``mass``, ``radius`` or ``id`` is given at the first
+    frame (the initial particles).
     """
     with open_for_read(path) as f:
         layout = _layout_of(f)
@@ -427,9 +493,10 @@ def read_header(path: str | os.PathLike) -> dict[str, Any]:
             "n": layout.n,
             "observables": dict(layout.observables),
             "scene_yaml": _text(f["parameters/scene"][()]),
-            "mass": traj["mass"][()],
-            "radius": traj["radius"][()],
-            "id": traj["id"][()],
+            "mass": _particle_field(traj, "mass", 0),
+            "radius": _particle_field(traj, "radius", 0),
+            "id": _particle_field(traj, "id", 0),
+            "per_frame": dict(layout.per_frame),
             "n_frames": n_frames,
             "time_range": (float(time[0]), float(time[n_frames - 1])) if n_frames else None,
             "n_checkpoints": checkpoint_count(f[GROUP]),
@@ -439,37 +506,49 @@ def read_header(path: str | os.PathLike) -> dict[str, Any]:
 def read_last_frame(path: str | os.PathLike) -> dict[str, Any]:
     """The last complete frame.
 
-    Returns ``dict(position (N, d), velocity (N, d), radius (N,), mass (N,), time, step)``.
+    Returns ``dict(position (N, d), velocity (N, d), radius (N,), mass (N,), time, step)``
+    and every per-frame element by name. With per-frame ids, only the rows of present particles
+    (id ≥ 0) are returned.
     """
     with open_for_read(path) as f:
         n, d = _complete_frames(f), int(f["parameters/scene"].attrs["dimension"])
         if n == 0:
             raise ValueError(f"{os.fspath(path)}: no frames")
         traj = f[TRAJ]
-        return {
+        out = {
             "position": traj["position/value"][n - 1, :, :d],
             "velocity": traj["velocity/value"][n - 1, :, :d],
-            "radius": traj["radius"][()],
-            "mass": traj["mass"][()],
-            "time": float(traj["position/time"][n - 1]),
-            "step": int(traj["position/step"][n - 1]),
+            "radius": _particle_field(traj, "radius", n - 1),
+            "mass": _particle_field(traj, "mass", n - 1),
         }
+        for name, _ in _per_frame_of(f):
+            out[name] = traj[name]["value"][n - 1]
+        if isinstance(traj["id"], h5py.Group):
+            present = out["id"] >= 0
+            out = {k: v[present] for k, v in out.items()}
+        out["time"] = float(traj["position/time"][n - 1])
+        out["step"] = int(traj["position/step"][n - 1])
+        return out
 
 
 def read_trajectory(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """All complete frames.
 
-    Returns ``dict(time (F,), step (F,), position (F, N, d), velocity (F, N, d))``.
+    Returns ``dict(time (F,), step (F,), position (F, N, d), velocity (F, N, d))`` and every
+    per-frame element by name as ``(F, N, ...)``.
     """
     with open_for_read(path) as f:
         n, d = _complete_frames(f), int(f["parameters/scene"].attrs["dimension"])
         traj = f[TRAJ]
-        return {
+        out = {
             "time": traj["position/time"][:n],
             "step": traj["position/step"][:n],
             "position": traj["position/value"][:n, :, :d],
             "velocity": traj["velocity/value"][:n, :, :d],
         }
+        for name, _ in _per_frame_of(f):
+            out[name] = traj[name]["value"][:n]
+        return out
 
 
 def read_observable(path: str | os.PathLike, name: str
