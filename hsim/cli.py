@@ -154,11 +154,19 @@ class _Bar:
 
     def update(self, sim):
         self.t.n = min(sim.time if sim.time else 0.0, self.t.total or sim.time)
-        self.t.set_postfix(collisions=int(sim.system.counters[COLLISIONS]), refresh=False)
+        self.t.set_postfix(collisions=_collisions(sim), refresh=False)
         self.t.refresh()
 
     def close(self):
         self.t.close()
+
+
+def _collisions(sim):
+    """Collisions so far, cheaply (the body engine of aggregates has no ``system``)."""
+    system = getattr(sim, "system", None)
+    if system is not None:
+        return int(system.counters[COLLISIONS])
+    return int(sim.diagnostics(overlap=False)["collisions"])
 
 
 def _progress(sim, until, disabled):

@@ -23,6 +23,9 @@ Built-in models (REFERENCE.md §2):
 - ``rough`` (``ROUGH``): spinning frictional spheres, Walton's ``β`` (or pkdgrav's
   ``e_t = −β``), optionally Coulomb-capped, with constant or velocity-dependent ``e``
   (:func:`rough_kernel`). Spin is a 3-vector; in 2D only its ``z`` component is used.
+- ``merge`` (``MERGE``): pairs below the escape speed (or all, ``merge: always``) merge, which
+  the engines hand to the driver (:func:`merges`, :mod:`hsim.merge`); the rest bounce with a
+  constant ``e`` (the restitution kernel).
 
 Parameter vectors of the built-ins start with three numbers ``[law, a, b]`` describing ``e``
 (:func:`restitution_params`); ``rough`` appends ``[β0, μ_f, q]`` (``μ_f = inf``: no cap).
@@ -39,6 +42,7 @@ RESTITUTION = 0
 USER = 1
 RESTITUTION_LAW = 2
 ROUGH = 3
+MERGE = 4
 
 # Restitution laws: the first entry of a built-in parameter vector (stored as a float).
 CONSTANT_LAW = 0.0
@@ -237,7 +241,26 @@ def builtin_kernel(kernel_id, i, j, n, vel, spin, mass, radius, params):
         return restitution_law_kernel(i, j, n, vel, spin, mass, radius, params)
     if kernel_id == ROUGH:
         return rough_kernel(i, j, n, vel, spin, mass, radius, params)
+    if kernel_id == MERGE:
+        return restitution_kernel(i, j, n, vel, spin, mass, radius, params)
     return 0.0
+
+
+@njit(cache=True, inline="always")
+def merges(i, j, vel, mass, radius, params, dim):
+    """Whether touching ``i`` and ``j`` merge under the ``merge`` model's ``params``.
+
+    ``params = [e, 2G, q]``: they merge when ``|v_j − v_i|² < 2G (m_i + m_j)/(R_i + R_j)``
+    (below the mutual escape speed; Richardson et al. 2000), always when ``2G < 0``.
+    """
+    two_g = params[1]
+    if two_g < 0.0:
+        return True
+    v2 = 0.0
+    for k in range(dim):
+        d = vel[j, k] - vel[i, k]
+        v2 += d * d
+    return v2 * (radius[i] + radius[j]) < two_g * (mass[i] + mass[j])
 
 
 class Resolver:
@@ -479,6 +502,44 @@ def describe_law(params):
     return f"viscoelastic(v_star={params[1]:g})"
 
 
+class Merge(Resolver):
+    """Merging spheres (:class:`hsim.scene.Merge`): ``params = [e, 2G or −1 (always), q]``.
+
+    Bounces use the restitution kernel with ``e = params[0]``; merges are done by the driver
+    (:func:`hsim.merge.merge_group`), which needs the spins to keep angular momentum.
+    """
+
+    name = "merge"
+    kernel_id = MERGE
+    needs_spin = True
+
+    def __init__(self, e=0.0, merge="escape", G=None, inertia_factor=SOLID_SPHERE):
+        if merge == "escape" and G is None:
+            raise ValueError("collisions.merge: got 'escape' without gravity; expected always, "
+                             "or a gravity section (the escape speed needs G)")
+        two_g = -1.0 if merge == "always" else 2.0 * float(G)
+        super().__init__(restitution_kernel, [float(e), two_g, float(inertia_factor)])
+        self.always = merge == "always"
+
+    def elastic_params(self):
+        return np.array([1.0, self.params[1], self.params[2]])
+
+    @property
+    def restitution(self):
+        return float(self.params[0])
+
+    @property
+    def inertia_factor(self):
+        return float(self.params[2])
+
+    def moments_of_inertia(self, mass, radius):
+        return self.params[2] * mass * radius ** 2
+
+    def describe(self):
+        when = "always" if self.always else "below the escape speed"
+        return f"merge {when}, else restitution e={self.params[0]:g}"
+
+
 class UserKernel(Resolver):
     """A user-supplied ``@numba.njit`` kernel following the protocol in this module's docstring.
 
@@ -534,5 +595,8 @@ def make_resolver(cfg):
         return Rough(cfg.pop("e"), **{k: v for k, v in cfg.items() if v is not None})
     if model == "user":
         return UserKernel(cfg["kernel"], cfg.get("params", ()), cfg.get("e", 1.0))
-    raise ValueError(f"collisions.model: got {model!r}; expected elastic, restitution, rough "
-                     f"or user")
+    if model == "merge":
+        return Merge(cfg.get("e", 0.0), cfg.get("merge", "escape"), cfg.get("G"),
+                     cfg.get("inertia_factor") or SOLID_SPHERE)
+    raise ValueError(f"collisions.model: got {model!r}; expected elastic, restitution, rough, "
+                     f"user or merge")

@@ -360,8 +360,73 @@ class UserCollision(_Section):
     params: list[float] = Field(default_factory=list, description="a list of numbers")
 
 
-Collisions = Annotated[Elastic | Restitution | Rough | UserCollision,
-                       Field(discriminator="model")]
+class Merge(_Section):
+    """Spheres that merge on contact (pkdgrav's perfect merging; Richardson et al. 2000).
+
+    A pair merges when its impact speed ``|v_j − v_i|`` is below the mutual escape speed
+    ``√(2G(m_i + m_j)/(R_i + R_j))`` (``G`` from the ``gravity`` section), or at every contact
+    with ``merge: always``; otherwise it bounces with restitution ``e``. The merged sphere sits
+    at the centre of mass with the summed mass and volume (area in 2D, length in 1D), the
+    centre-of-mass velocity and, as spin, the pair's total angular momentum about that centre
+    (``I = q m R²``, ``inertia_factor`` q as for ``rough``). Should it overlap a neighbour, that
+    one joins the merger too, until nothing overlaps. Open and periodic boxes only.
+    """
+
+    model: Literal["merge"] = "merge"
+    e: Coefficient = Field(0.0, description=_E_WORDS)
+    merge: Literal["escape", "always"] = Field(
+        "escape", description="one of escape (below the mutual escape speed), always")
+    inertia_factor: float | None = Field(
+        None, gt=0, le=1, description="a number in (0, 1]: q in I = q m R² (default 2/5 in 3D, "
+                                      "1/2 in 2D)")
+
+
+# --- rigid aggregates (hsim.aggregates.simulation.AggregateSimulation; issue 7 item 2) ---------
+
+
+class Stick(_Section):
+    """Bodies stick at first contact into rigid aggregates (Richardson 1995; REFERENCE.md §6):
+    mass, momentum and angular momentum are conserved, the lost kinetic energy is dissipated.
+
+    With ``stick_below`` (a speed) a contact sticks only when its normal approach speed at the
+    contact point is below it, and bounces with restitution ``e`` otherwise. ``inertia_factor``:
+    ``q`` of a member sphere's own ``I = q m r²`` (default 2/5 in 3D, 1/2 in 2D).
+    """
+
+    model: Literal["stick"] = "stick"
+    stick_below: float | None = Field(
+        None, gt=0, description="a positive speed: stick below it, bounce with e above it")
+    e: float | None = Field(
+        None, ge=0, le=1, validate_default=True,
+        description="a number in [0, 1] beside stick_below (the restitution of contacts at or "
+                    "above it), and no e without stick_below")
+    inertia_factor: float | None = Field(
+        None, gt=0, le=1, description="a number in (0, 1]: q in I = q m r² of a member sphere")
+
+    @field_validator("e")
+    @classmethod
+    def _e_with_stick_below(cls, e: float | None, info: Any) -> float | None:
+        if (e is None) != (info.data.get("stick_below") is None):
+            raise ValueError("e goes with stick_below")
+        return e
+
+
+class AggregateBounce(_Section):
+    """Rigid bodies bounce with the impulse law that uses each body's inverse inertia tensor
+    (REFERENCE.md §6; :func:`hsim.aggregates.contact.bounce`): normal restitution ``e`` and,
+    optionally, the rough law with tangential restitution ``e_t`` (pkdgrav convention).
+    """
+
+    model: Literal["aggregate_bounce"] = "aggregate_bounce"
+    e: float = Field(ge=0, le=1, description="a number in [0, 1]")
+    e_t: float | None = Field(None, ge=-1, le=1,
+                              description="a number in [-1, 1] (pkdgrav: u_t' = e_t u_t)")
+    inertia_factor: float | None = Field(
+        None, gt=0, le=1, description="a number in (0, 1]: q in I = q m r² of a member sphere")
+
+
+Collisions = Annotated[Elastic | Restitution | Rough | UserCollision | Merge | Stick
+                       | AggregateBounce, Field(discriminator="model")]
 
 
 def _one_convention(c: Rough) -> None:
@@ -404,6 +469,10 @@ def resolve_collisions(collisions: Any, dimension: int) -> None:
     exactly one tangential convention, has no 1D form, and its ``inertia_factor`` defaults to
     2/5 (solid spheres, 3D) or 1/2 (solid disks, 2D).
     """
+    if isinstance(collisions, Merge):
+        if collisions.inertia_factor is None:
+            _resolve(collisions, inertia_factor=0.5 if dimension == 2 else 0.4)
+        return
     if not isinstance(collisions, Rough):
         return
     _one_convention(collisions)
@@ -548,12 +617,26 @@ class Scene(_Section):
             if self.dimension == 1:
                 raise SceneError("gravity", self.gravity.model_dump(),
                                  "no gravity in 1D (dimension 2 or 3)")
+        if isinstance(self.collisions, Merge):
+            self._check_merge()
         if self.box.kind == "periodic" and self.particles.max_radius() is not None:
             check_periodic_box(self.box.size, self.particles.max_radius(), self.engine)
         if self.output is not None and self.output.checkpoint_every is None:
             every = self.run.until / 10 if self.run.until is not None else 10 * self.output.every
             _resolve(self.output, checkpoint_every=every)
         return self
+
+    def _check_merge(self) -> None:
+        """Merging needs room (no walls) and, for the escape criterion, a ``G``."""
+        if self.box.kind == "walls":
+            raise SceneError("box.kind", "walls", "open or periodic (collisions.model merge: a "
+                                                  "merged sphere could cross a wall)")
+        if self.collisions.merge == "escape" and self.gravity is None:
+            raise SceneError("collisions.merge", "escape",
+                             "always, or a gravity section (the escape speed needs G)")
+        if isinstance(self.collisions.e, BaseModel):
+            raise SceneError("collisions.e", self.collisions.e.model_dump(),
+                             "a number in [0, 1] (merge bounces with a constant restitution)")
 
     def _resolve_box(self) -> None:
         box, generate, d = self.box, self.particles.generate, self.dimension
@@ -860,6 +943,9 @@ def _walk(loc: tuple, data: Any) -> tuple[list, Any]:
     keys: list = []
     node = data
     for depth, key in enumerate(loc):
+        if (isinstance(node, Mapping) and depth < len(loc) - 1 and node.get("model") == key
+                and isinstance(node.get(key), str)):
+            continue  # the member tag (model: merge), not the key of that name (merge: always)
         if isinstance(node, Mapping) and key in node:
             keys.append(key)
             node = node[key]

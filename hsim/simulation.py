@@ -18,23 +18,25 @@ import time as _time
 import numpy as np
 
 from . import diagnostics as diag
+from . import merge as merging
 from .boundary import OPEN, PERIODIC
 from .collapse import CollapseError, CollapseRule
 from .errors import SimulationError
 from .predict import any_contact_ahead
-from .engine.events import (ACCUM_NAMES, BUDGET, COLLAPSED, COLLISIONS, COUNTER_NAMES, EVENTS,
-                            INVALID, VIRIAL)
+from .engine.events import (ACCUM_NAMES, BUDGET, COLLAPSED, COLLISIONS, COUNTER_NAMES, DISSIPATED,
+                            EVENTS, INVALID, MERGED, MERGED_ENERGY, MERGES, VIRIAL)
 from .engine.fast import FastEngine
 from .engine.reference import ReferenceEngine
 from .engine.system import System
 from .leapfrog import Leapfrog
-from .resolvers import make_resolver
+from .resolvers import MERGE, make_resolver
 from .scene import Scene, build_particles, load_scene
 
 ENGINES = {"fast": FastEngine, "reference": ReferenceEngine}
 CHUNK = 1_000_000  # most events per call of the loop between progress updates (no sync, no effect)
 STALL = 1e-12  # a chunk of events spanning less than this many diameter-crossing times stalls
 OBSERVABLES = ("kinetic_energy", "momentum", "collisions", "energy_dissipated")
+AGGREGATE_MODELS = ("stick", "aggregate_bounce")  # run by hsim.aggregates.simulation
 
 
 class Simulation:
@@ -44,11 +46,27 @@ class Simulation:
     ``engine`` (``"fast"`` or ``"reference"``) overrides ``scene.engine``; ``resolver`` replaces
     the model named in ``collisions`` (e.g. a :class:`~hsim.resolvers.UserKernel`);
     ``log_capacity`` records the first collisions as ``(i, j, t)`` in :attr:`collision_log`.
+
+    With ``collisions.model: merge`` the number of particles falls as spheres merge
+    (:mod:`hsim.merge`); :attr:`ids` holds the original index of each current particle, and
+    frames and checkpoints keep one row per original particle (id −1 once merged away).
     """
+
+    def __new__(cls, scene=None, **kwargs):
+        """Scenes of rigid aggregates (``collisions.model: stick | aggregate_bounce``) run on
+        the body engine: ``Simulation(scene)`` is then an
+        :class:`~hsim.aggregates.simulation.AggregateSimulation` with the same surface."""
+        if cls is Simulation:
+            loaded = scene if isinstance(scene, Scene) else load_scene(scene)
+            if loaded.collisions.model in AGGREGATE_MODELS:
+                from .aggregates.simulation import AggregateSimulation
+                return AggregateSimulation(loaded, **kwargs)
+        return super().__new__(cls)
 
     def __init__(self, scene, *, engine=None, resolver=None, log_capacity=0, _checkpoint=None):
         self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
-        self.resolver = resolver or make_resolver(self.scene.collisions.model_dump())
+        self.resolver = resolver or make_resolver(self._collisions_config())
+        self.log_capacity = log_capacity
         self.system = self._system(_checkpoint)
         name = engine or self.scene.engine
         if name not in ENGINES:
@@ -74,6 +92,17 @@ class Simulation:
             self._restore(_checkpoint)
 
     # -- construction ------------------------------------------------------------------------
+    def _collisions_config(self):
+        cfg = self.scene.collisions.model_dump()
+        if cfg["model"] == "merge" and self.scene.gravity is not None:
+            cfg["G"] = self.scene.gravity.G
+        return cfg
+
+    @property
+    def merges(self):
+        """True when spheres may merge (the ``merge`` model): the particle count can fall."""
+        return self.resolver.kernel_id == MERGE
+
     @classmethod
     def from_yaml(cls, path, overrides=(), **kwargs):
         """Load a scene file, apply ``key=value`` overrides, build the simulation."""
@@ -95,11 +124,20 @@ class Simulation:
             pos, vel, rad, mass, box = p.position, p.velocity, p.radius, p.mass, p.box_size
             if self.resolver.needs_spin:
                 spin = np.zeros((len(pos), 3))
+            self.n_initial = len(pos)
+            self.ids = np.arange(len(pos))
         else:
             pos, vel, rad, mass = (ckpt[k] for k in ("position", "velocity", "radius", "mass"))
             box = None if sc.box.kind == "open" else np.asarray(sc.box.size, float)
             if self.resolver.needs_spin:
                 spin = ckpt["per_particle"]["spin"]
+            self.n_initial = len(pos)
+            self.ids = np.arange(len(pos))
+            if "id" in ckpt["per_particle"]:  # merging scenes: rows of merged-away spheres
+                present = ckpt["per_particle"]["id"] >= 0
+                self.ids = ckpt["per_particle"]["id"][present]
+                pos, vel, rad, mass = (a[present] for a in (pos, vel, rad, mass))
+                spin = None if spin is None else spin[present]
         return System.from_particles(sc.dimension, sc.box.kind, box, pos, vel, rad, mass,
                                      e_wall=e_wall, spin=spin)
 
@@ -120,9 +158,16 @@ class Simulation:
                 update={"collapse": cfg.model_copy(update={"window": rule.window})})
         self.system.enable_collapse(rule.mode)
         if ckpt is not None:
-            self.system.cstate[:] = ckpt["per_particle"]["collapse_times"]
-            self.system.cint[:] = ckpt["per_particle"]["collapse_counts"]
+            rows = self._present_rows(ckpt)
+            self.system.cstate[:] = ckpt["per_particle"]["collapse_times"][rows]
+            self.system.cint[:] = ckpt["per_particle"]["collapse_counts"][rows]
         return rule
+
+    @staticmethod
+    def _present_rows(ckpt):
+        """The checkpoint rows that hold particles (all, unless spheres merged away)."""
+        ids = ckpt["per_particle"].get("id")
+        return slice(None) if ids is None else ids >= 0
 
     def _restore(self, ckpt):
         s = self.system
@@ -130,7 +175,7 @@ class Simulation:
             s.counters[k] = ckpt["counters"][name]
         for k, name in enumerate(ACCUM_NAMES):
             s.accum[k] = ckpt["accumulators"][name]
-        s.ncoll[:] = ckpt["per_particle"]["ncoll"]
+        s.ncoll[:] = ckpt["per_particle"]["ncoll"][self._present_rows(ckpt)]
         acc = ckpt["accumulators"]
         self.energy_initial = acc["energy_initial"]
         self.momentum_initial = np.array([acc[f"momentum_initial_{k}"] for k in range(s.dim)])
@@ -144,10 +189,14 @@ class Simulation:
     # -- state -------------------------------------------------------------------------------
     @property
     def state(self):
-        """Read-only views of the current particle state (positions at :attr:`time`)."""
+        """Read-only views of the current particle state (positions at :attr:`time`).
+
+        ``id`` is each particle's index in the initial state (they differ once spheres merge).
+        """
         s = self.system
         arrays = {"position": s.positions_at(self.time - self.engine.origin),
-                  "velocity": s.vel, "radius": s.rad, "mass": s.mass, "collisions": s.ncoll}
+                  "velocity": s.vel, "radius": s.rad, "mass": s.mass, "collisions": s.ncoll,
+                  "id": self.ids}
         return {k: _frozen(v) for k, v in arrays.items()}
 
     @property
@@ -213,6 +262,12 @@ class Simulation:
             status = self.engine.run(t_sys - self.engine.origin, int(min(chunk, left)))
             if status == COLLAPSED:
                 return self._collapsed()
+            if status == MERGED:
+                self._merge()
+                if s.counters[EVENTS] >= budget_end:
+                    return "max_events"
+                s = self.system
+                continue
             if status == INVALID:
                 raise SimulationError(f"non-finite event time after {s.counters[EVENTS]} events "
                                       f"at t ≈ {self.engine.origin + float(s.tloc.max()):.17g}")
@@ -258,6 +313,49 @@ class Simulation:
         self.gravity.close_step(pos)
         self.gravity.open_step(t_abs, pos)
         self.engine.repredict()
+
+    def _merge(self):
+        """Sync at the merging contact, merge (:mod:`hsim.merge`), rebuild system and engine.
+
+        Mass, momentum and angular momentum are kept exactly; the kinetic energy lost is
+        dissipated, the potential taken inside the merged sphere goes to ``energy_merged``.
+        """
+        a, b, t = self.engine.pending_merge()
+        self._sync(self.engine.origin + t, rebuild=False)
+        s = self.system
+        periodic = s.bc == PERIODIC
+        body = merging.merge_group(a, b, s.pos, s.vel, s.rad, s.mass, s.spin,
+                                   self.resolver.inertia_factor, s.L, periodic)
+        if self.gravity is not None:
+            s.accum[MERGED_ENERGY] -= merging.potential_change(body, s.pos, s.mass,
+                                                               self.gravity.G)
+        s.accum[DISSIPATED] += body.kinetic_lost
+        s.counters[MERGES] += len(body.members) - 1
+        s.counters[EVENTS] += 1
+        first = body.members[0]
+        s.pos[first], s.vel[first], s.spin[first] = body.position, body.velocity, body.spin
+        s.rad[first], s.mass[first] = body.radius, body.mass
+        s.ncoll[first] = int(np.sum(s.ncoll[body.members])) + 1
+        keep = merging.compact(body, s.n)
+        cstate, cint = s.cstate, s.cint
+        if cstate.shape[0]:
+            cstate, cint = cstate[keep].copy(), cint[keep].copy()
+            cstate[np.searchsorted(keep, first)] = 0.0
+            cint[np.searchsorted(keep, first)] = 0
+        new = System(dim=s.dim, bc=s.bc, L=s.L, pos=s.pos[keep], vel=s.vel[keep],
+                     rad=s.rad[keep], mass=s.mass[keep], e_wall=s.e_wall, spin=s.spin[keep],
+                     ncoll=s.ncoll[keep], cstate=cstate, cint=cint, counters=s.counters,
+                     accum=s.accum)
+        self.ids = self.ids[keep]
+        old = self.engine
+        self.system = new
+        self.engine = ENGINES[self.engine_name](new, self.resolver,
+                                                log_capacity=self.log_capacity,
+                                                collapse=self.collapse)
+        self.engine.origin = old.origin
+        self.engine.inherit_log(old)
+        if self.gravity is not None:
+            self.gravity.system = new
 
     def _collapsed(self):
         """Sync at the collapse, keep its report; raise under ``collapse.action: error``."""
@@ -346,13 +444,15 @@ class Simulation:
         if out is None:
             raise ValueError("output: the scene has no output section (give path and every)")
         s = self.system
+        rows = self._rows
         self._writer = H5MDWriter(
             path or out.path, scene_yaml=self.scene.to_yaml(), dimension=s.dim,
             box_kind=self.scene.box.kind,
             box_size=None if self.scene.box.kind == "open" else s.L,
-            mass=s.mass, radius=s.rad, ids=np.arange(s.n),
+            mass=rows(s.mass), radius=rows(s.rad), ids=rows(self.ids, -1),
             observables={k: (s.dim,) if k == "momentum" else () for k in self._observables()},
-            checkpoint_template=self.checkpoint(), resume=resume)
+            checkpoint_template=self.checkpoint(), resume=resume,
+            per_frame={"id": (), "mass": (), "radius": ()} if self.merges else None)
         if not resume:
             self._write_frame()
             self._writer.write_checkpoint(self.checkpoint())
@@ -372,7 +472,26 @@ class Simulation:
         d = self.diagnostics()
         obs = {k: d[k] for k in self._observables()}
         st = self.state
-        self._writer.write_frame(self.frame, self.time, st["position"], st["velocity"], obs)
+        rows = self._rows
+        per_frame = None
+        if self.merges:
+            per_frame = {"id": rows(self.ids, -1), "mass": rows(st["mass"]),
+                         "radius": rows(st["radius"])}
+        self._writer.write_frame(self.frame, self.time, rows(st["position"]),
+                                 rows(st["velocity"]), obs, per_frame)
+
+    def _rows(self, a, fill=np.nan):
+        """Per-particle ``a`` in one row per original particle (``fill`` for merged-away ones).
+
+        Row ``k`` is the particle of id ``k``; without merging that is ``a`` itself.
+        """
+        a = np.asarray(a)
+        if not self.merges:
+            return a
+        out = np.full((self.n_initial, *a.shape[1:]), fill,
+                      dtype=np.int64 if isinstance(fill, int) else np.float64)
+        out[self.ids] = a
+        return out
 
     def checkpoint(self):
         """The full state as a checkpoint dictionary (:mod:`hsim.io.checkpoint`).
@@ -386,10 +505,13 @@ class Simulation:
         acc["wall_s"], acc["cpu_s"] = float(self.wall_s), float(self.cpu_s)
         if self.gravity is not None:
             acc.update(self.gravity.state())
+        rows = self._rows
         return {
             "time": float(self.time), "step": int(self.frame),
-            "position": s.positions_at(self.time - self.engine.origin), "velocity": s.vel.copy(),
-            "radius": s.rad.copy(), "mass": s.mass.copy(), "scene_yaml": self.scene.to_yaml(),
+            "position": rows(s.positions_at(self.time - self.engine.origin)),
+            "velocity": rows(s.vel.copy()),
+            "radius": rows(s.rad.copy()), "mass": rows(s.mass.copy()),
+            "scene_yaml": self.scene.to_yaml(),
             "counters": {name: int(s.counters[k]) for k, name in enumerate(COUNTER_NAMES)},
             "accumulators": acc,
             "per_particle": self._per_particle(),
@@ -398,12 +520,15 @@ class Simulation:
     def _per_particle(self):
         """Per-particle state beyond x, v, R, m that a resumed run needs (spin only if used)."""
         s = self.system
-        arrays = {"ncoll": s.ncoll.copy()}
+        rows = self._rows
+        arrays = {"ncoll": rows(s.ncoll, -1)}
         if s.spin.shape[0]:
-            arrays["spin"] = s.spin.copy()
+            arrays["spin"] = rows(s.spin.copy())
         if s.cstate.shape[0]:
-            arrays["collapse_times"] = s.cstate.copy()
-            arrays["collapse_counts"] = s.cint.copy()
+            arrays["collapse_times"] = rows(s.cstate.copy())
+            arrays["collapse_counts"] = rows(s.cint, -1)
+        if self.merges:
+            arrays["id"] = rows(self.ids, -1)
         return arrays
 
     def save_checkpoint(self, path):
@@ -426,13 +551,15 @@ class Simulation:
             "energy_dissipated": d["energy_dissipated"],
             "relative_energy_change": (e_final - self.energy_initial) / abs(self.energy_initial)
             if self.energy_initial else 0.0,
-            # what the integrator and round-off lost: dissipation is accounted for
-            "energy_error": (e_final + d["energy_dissipated"] - self.energy_initial)
+            # what the integrator and round-off lost: dissipation (and merging) accounted for
+            "energy_error": (e_final + d["energy_dissipated"] + d["energy_merged"]
+                             - self.energy_initial)
             / abs(self.energy_initial) if self.energy_initial else 0.0,
             "potential_energy": d.get("potential_energy"),
             "momentum_drift": drift, "max_overlap": d["max_overlap"],
             "n_particles": self.system.n, "engine": self.engine_name,
             "wall_events": d["wall_events"], "refreshes": d["refreshes"],
+            "merges": d["merges"],
             **{k: d[k] for k in ("temperature", "collision_rate", "pressure", "compressibility")},
             "collapse": self.collapse_report,
         }

@@ -116,18 +116,32 @@ def spawn_and_kill(args, delay, cwd):
     return child.returncode, err
 
 
+def child_timing(reference, tmp_path):
+    """``(start-up s, run s)`` of an uninterrupted ``hsim run`` child on this machine now."""
+    summary = tmp_path / "timing.json"
+    t0 = time.perf_counter()
+    subprocess.run(CHILD + ["run", str(reference["scene"]), "--out", str(tmp_path / "timing.h5"),
+                            "--summary-json", str(summary), "--no-progress"],
+                   cwd=tmp_path, stdout=subprocess.DEVNULL, check=True, timeout=600)
+    total = time.perf_counter() - t0
+    wall = json.loads(summary.read_text())["wall_s"]
+    return max(total - wall, 0.1), wall
+
+
 def test_hsim_run_killed_at_random_moments_resumes_to_the_uninterrupted_state(reference,
                                                                                tmp_path):
     path = tmp_path / "run.h5"
     rng = random.Random(20240605)
-    startup = 1.0  # interpreter, hsim and the cached loop; kills also land in it
+    startup, wall = child_timing(reference, tmp_path)
     killed_with_frames = 0
     history = []
     for attempt in range(ATTEMPTS):
         resume = path.exists() and _has_checkpoint(path)
         args = (["run", "--resume", str(path)] if resume else
                 ["run", str(reference["scene"]), "--out", str(path)]) + ["--no-progress"]
-        delay = rng.uniform(0.2, startup + 0.8 * reference["wall"])
+        # kills land in the start-up (interpreter, hsim, the cached loop) too, but mostly in
+        # the run: start-up and run are measured on this machine, at its present load
+        delay = rng.uniform(0.5 * startup, startup + 0.9 * wall)
         code, err = spawn_and_kill(args, delay, tmp_path)
         history.append((attempt, "resume" if resume else "fresh", round(delay, 2), code))
         if code == 0:

@@ -276,7 +276,7 @@ def test_state_arrays_are_read_only(make_gas, engine):
     sim = hsim.Simulation(make_gas(2, "periodic", n=30, seed=1), engine=engine)
     sim.run(events=50)
     st = sim.state
-    assert set(st) == {"position", "velocity", "radius", "mass", "collisions"}
+    assert set(st) == {"position", "velocity", "radius", "mass", "collisions", "id"}
     before = {k: v.copy() for k, v in st.items()}
     for key, array in st.items():
         with pytest.raises(ValueError):

@@ -14,14 +14,17 @@ from numba import njit
 from ..boundary import min_image, wrap
 
 # counters[...] slots
-EVENTS, COLLISIONS, WALL_EVENTS, REFRESHES, STALE = range(5)
-COUNTER_NAMES = ("events", "collisions", "wall_events", "refreshes", "stale_events")
+EVENTS, COLLISIONS, WALL_EVENTS, REFRESHES, STALE, MERGES = range(6)
+COUNTER_NAMES = ("events", "collisions", "wall_events", "refreshes", "stale_events", "merges")
 # accum[...] slots
-DISSIPATED, VIRIAL = range(2)
-ACCUM_NAMES = ("energy_dissipated", "virial")
+# energy_merged: potential energy that merged spheres took inside (hsim.merge); 0 otherwise
+DISSIPATED, VIRIAL, MERGED_ENERGY = range(3)
+ACCUM_NAMES = ("energy_dissipated", "virial", "energy_merged")
 
 # Status returned by a call of an engine's event loop.
-REACHED, BUDGET, GROW, INVALID, COLLAPSED = range(5)
+# MERGED: the next event is a contact that merges (the ``merge`` model); nothing of it is
+# applied, it stays first in the queue for the driver (:mod:`hsim.merge`).
+REACHED, BUDGET, GROW, INVALID, COLLAPSED, MERGED = range(6)
 
 
 @njit(cache=True, inline="always")

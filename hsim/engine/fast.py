@@ -129,6 +129,16 @@ class FastEngine(Engine):
                 return status
             self._grow()
 
+    def inherit_log(self, old):
+        """Continue the collision log of ``old``, the engine this one replaces (after a merge)."""
+        self.log_i[:], self.log_j[:], self.log_t[:] = old.log_i, old.log_j, old.log_t
+
+    def pending_merge(self):
+        """``(i, j, t)`` of the merging contact a ``MERGED`` status left first in the heap."""
+        i = int(self.heap[0])
+        j = int(self.ev_code[i])
+        return min(i, j), max(i, j), float(self.hkey[0])
+
     @property
     def log(self):
         """The first ``log_capacity`` collisions of this engine as ``(i, j, t)`` (absolute times)."""

@@ -18,17 +18,19 @@ Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)
 It returns a status from :mod:`hsim.engine.events`: ``REACHED`` (next event at or past
 ``t_end``), ``BUDGET`` (``budget`` events of any kind processed), ``GROW`` (a neighbour list
 needs more room; nothing of that event was applied), ``INVALID`` (a non-finite event time) or
-``COLLAPSED`` (the collision just applied completed a collapse burst; ``creport`` says where).
+``COLLAPSED`` (the collision just applied completed a collapse burst; ``creport`` says where)
+or ``MERGED`` (the first event of the heap is a merging contact, left unapplied for the driver).
 """
 from numba import njit
 
 from .. import boundary
 from ..boundary import WALLS
 from ..predict import pair_time, refresh_time
-from ..resolvers import USER, builtin_kernel
+from ..resolvers import MERGE, USER, builtin_kernel, merges
 from . import cells, collapse, queue
-from .events import (BUDGET, COLLAPSED, COLLISIONS, DISSIPATED, EVENTS, GROW, INVALID, REACHED,
-                     REFRESHES, STALE, VIRIAL, WALL_EVENTS, advance, contact_normal, normal_speed)
+from .events import (BUDGET, COLLAPSED, COLLISIONS, DISSIPATED, EVENTS, GROW, INVALID, MERGED,
+                     REACHED, REFRESHES, STALE, VIRIAL, WALL_EVENTS, advance, contact_normal,
+                     normal_speed)
 
 _LOOPS = {}
 
@@ -111,6 +113,9 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
                 else:
                     a = min(i, j)  # resolve as (lower, higher), like the reference engine
                     b = max(i, j)
+                    if RES == MERGE:
+                        if merges(a, b, vel, mass, rad, params, DIM):
+                            return MERGED
                     advance(a, t, pos, vel, tloc, L, DIM, BC)
                     advance(b, t, pos, vel, tloc, L, DIM, BC)
                     r = contact_normal(a, b, pos, L, DIM, BC, nvec)

@@ -14,9 +14,10 @@ from sortedcontainers import SortedList
 
 from .. import boundary
 from ..predict import pair_times_with, refresh_time
+from ..resolvers import MERGE, merges
 from . import collapse
 from .base import Engine
-from .events import (BUDGET, COLLAPSED, COLLISIONS, DISSIPATED, EVENTS, INVALID, REACHED,
+from .events import (BUDGET, COLLAPSED, COLLISIONS, DISSIPATED, EVENTS, INVALID, MERGED, REACHED,
                      REFRESHES, VIRIAL, WALL_EVENTS, advance, contact_normal, normal_speed)
 
 
@@ -97,6 +98,9 @@ class ReferenceEngine(Engine):
             if t != t:
                 return INVALID
             if code < s.n:
+                if self.resolver.kernel_id == MERGE and merges(
+                        i, code, s.vel, s.mass, s.rad, self.resolver.params, s.dim):
+                    return MERGED
                 if self._collide(t, i, code):
                     return COLLAPSED
             elif code < s.n + 2 * s.dim:
@@ -144,6 +148,15 @@ class ReferenceEngine(Engine):
             int(s.counters[COLLISIONS]), rule.raw, s.dim)
         self._changed(i, j)
         return detected
+
+    def inherit_log(self, old):
+        """Continue the collision log of ``old``, the engine this one replaces (after a merge)."""
+        self.log = list(old.log)
+
+    def pending_merge(self):
+        """``(i, j, t)`` of the merging contact a ``MERGED`` status left first in the queue."""
+        t, i, j = self.queue[0]
+        return i, j, float(t)
 
     def max_overlap(self, p):
         """Largest ``1 − r/(R_i + R_j)`` over all pairs at positions ``p``."""

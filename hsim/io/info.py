@@ -46,7 +46,33 @@ def _describe_trajectory(path: str) -> str:
                                        for k, v in header["observables"].items()) or "none"),
         _checkpoints_text(path),
     ]
+    if "id" in header["per_frame"] and header["n_frames"]:
+        lines[2] = _merged_text(path, header)
+    if "body" in header["per_frame"]:
+        lines.append(_aggregates_text(path))
     return "\n".join(lines)
+
+
+def _merged_text(path: str, header: dict) -> str:
+    """``particles: 2000 at the start, 1480 at the last frame (520 merged away)``."""
+    from .h5md import read_last_frame
+    left = len(read_last_frame(path)["id"])
+    return (f"  particles: {header['n']} at the start, {left} at the last frame "
+            f"({header['n'] - left} merged away)")
+
+
+def _aggregates_text(path: str) -> str:
+    """Bodies, the largest and the mean cluster at the first and the last frame."""
+    from ..aggregates.simulation import aggregate_info
+    a = aggregate_info(path)
+    if not a["frames"]:
+        return "  aggregates: no frames"
+    sizes = ", ".join(f"{k}:{v}" for k, v in sorted(a["cluster_sizes"].items())[:12])
+    return (f"  aggregates: {a['n_bodies'][0]} -> {a['n_bodies'][-1]} bodies of "
+            f"{a['n_spheres']} spheres; largest {a['largest_cluster'][-1]}, mean "
+            f"{a['mean_cluster_size'][-1]:.3g} at t = {a['time'][1]:.6g}\n"
+            f"  cluster sizes (size:count) at the last frame: {sizes}"
+            + (" ..." if len(a["cluster_sizes"]) > 12 else ""))
 
 
 def _describe_checkpoint(path: str) -> str:

@@ -1,0 +1,612 @@
+"""Body-level event engine for sticking and bouncing rigid aggregates (compiled kernels).
+
+The moving units are *bodies* (a monomer is a body of one sphere): centre of mass ``X``, velocity
+``V``, orientation ``q``, angular momentum ``L`` about ``X`` (world), principal moments ``I``,
+mass ``m`` and the bounding radius ``ρ = max_i (|b_i| + r_i)`` about ``X`` (REFERENCE.md §6;
+:mod:`.rigid` for the conventions). Each body is stored at its own local time ``tloc`` and moves
+torque-free: ``X`` on a straight line, ``q`` by :func:`.rotation.free_rotate`.
+
+**Members** live in a pool (CSR-like): body ``b`` owns rows ``start[b] … start[b] + cnt[b]`` of
+``pool_off`` (body-frame offsets), ``pool_rad`` and ``pool_sph`` (the sphere's index in the
+scene). A merge appends the merged block at ``top`` (:func:`.rigid.merge_kernel` writes it there);
+when the pool (capacity ``2N``) is full, live blocks are compacted to the front.
+
+**Prediction** (:func:`predict`), all pairs, ``O(N_bodies)`` per body (no cell list: the gas runs
+shrink from ``N`` to few bodies, and all pairs keep the image bookkeeping exact):
+
+1. Broad phase. Bounding spheres move on straight lines, so two bodies can touch only once their
+   bounding spheres do, at the exact :func:`hsim.predict.contact_dt` of the centres with contact
+   distance ``ρ_i + ρ_j`` (immediately if they already overlap). For two monomers that is the
+   contact itself.
+2. Narrow phase. Other pairs, in increasing order of that window's opening and only while it
+   opens before the best event found so far, go to :func:`.contact.first_contact_kernel`
+   (conservative advancement with a rigorous bound; exact straight lines for bodies that do not
+   spin), limited to the best time so far.
+3. Periodic images. The pair is predicted with the minimum image ``D`` of the centres at the
+   prediction time. Another image ``D + nL`` can only come within ``ρ_i + ρ_j`` once some
+   component has ``|D_k + Δv_k τ| ≥ L_k − ρ_i − ρ_j``, i.e. not before
+   ``τ_img = min_k (L_k − ρ_i − ρ_j − sign(Δv_k) D_k)/|Δv_k|``; the body gets a *refresh* event
+   (re-prediction, no state change) at the smallest ``τ_img`` over its partners if that comes
+   first. This needs ``L_k > 2(ρ_i + ρ_j)``; the engine keeps ``L_k ≥ 4 ρ_max + margin`` and stops
+   with ``TOO_BIG`` before a merge would break it.
+
+**Queue**: one event per body in the indexed heap of :mod:`hsim.engine.queue`, with lazy
+invalidation by version counters (as :mod:`hsim.engine.loop`): an event with partner ``j``
+stores ``ver[j]``; when popped with a changed ``ver[j]`` (or ``j`` merged away) it is stale and
+the body is re-predicted.
+
+**Events**: at a contact of members ``a`` of body ``i`` and ``b`` of body ``j`` the normal is
+``n = (x_b − x_a)/|x_b − x_a|``, the contact point ``P = x_a + r_a/(r_a + r_b) (x_b − x_a)`` and
+the normal approach speed ``−u·n`` with ``u`` the contact-point relative velocity
+(:func:`.contact.contact_velocity`). Model ``STICK`` merges the bodies
+(:func:`.rigid.merge_kernel`: ``M``, ``P`` and ``L`` conserved, the lost kinetic energy added to
+``accum[DISSIPATED]``), or, when ``stick_below > 0`` and ``−u·n ≥ stick_below``, bounces them
+with ``e``; model ``BOUNCE`` always bounces (:func:`.contact.bounce_kernel`, the inverse-inertia
+impulse law, optionally rough with ``e_t``).
+
+**Angular momentum in a periodic box.** Unwrapped centres ``Xu`` are kept beside the wrapped
+``X``. An interaction across the lattice vector ``s = (Xu_j − Xu_i) − D`` changes the unwrapped
+total ``Σ (Xu × mV + L)`` by ``s × J`` (bounce with impulse ``J`` on ``j``) or ``−s × m_j V_j``
+(merge); these are summed in ``lcorr``, so ``Σ (Xu × mV + L) − lcorr`` is conserved exactly
+by the physics (and equals the plain total in an open box, where ``s = 0``).
+
+**Gravity** (driven by :mod:`.simulation`, kick–drift–kick): :func:`body_forces` sums member
+accelerations into a force and a torque per body, :func:`internal_potential` is the potential
+energy of the pairs inside bodies. After a kick every event is re-predicted
+(:func:`predict_all`).
+
+Array protocol of :func:`run` (capacity ``nb`` bodies = ``N`` spheres)::
+
+    X, Xu, V (nb, 3)  q (nb, 4)  L, I (nb, 3)  m, rho, tloc (nb)  alive, start, cnt, ver (nb) int64
+    pool_off (2N, 3)  pool_rad (2N)  pool_sph (2N) int64  owner (N) int64  (sphere → body)
+    ev_t (nb)  ev_code, ev_pver, ev_ma, ev_mb (nb) int64   heap, hpos (nb) int64  hkey (nb)
+    box (3)  params (NPARAM)  iparams (NIPARAM) int64  counters (NCOUNT) int64  accum (NACCUM)
+    lcorr (3)  report (NREPORT)  scratch: cand_j (nb) int64, cand_tb (nb), cand_d (nb, 3)
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+from hsim.boundary import PERIODIC
+from hsim.engine import queue
+from hsim.predict import contact_dt
+
+from .contact import (
+    FOUND,
+    STALLED,
+    bounce_kernel,
+    contact_velocity,
+    first_contact_kernel,
+)
+from .rigid import merge_kernel
+from .rotation import free_rotate, quat_to_matrix, rotational_energy
+
+# statuses of run()
+REACHED, BUDGET, TOO_BIG, NARROW_STALLED, INVALID = 0, 1, 2, 3, 4
+STATUS_NAMES = ("reached", "budget", "too_big", "narrow_stalled", "invalid")
+# models
+STICK, BOUNCE = 0, 1
+# event codes besides a partner index >= 0
+REFRESH, NO_EVENT = -1, -2
+# params
+P_E, P_ET, P_STICK_BELOW, P_TOL, P_THETA, P_MARGIN = range(6)
+NPARAM = 6
+# iparams
+I_MODEL, I_ROUGH, I_DIM, I_BC, I_TOP, I_MAXITER = range(6)
+NIPARAM = 6
+# counters
+(C_EVENTS, C_CONTACTS, C_MERGES, C_BOUNCES, C_REFRESHES, C_STALE, C_NARROW, C_NARROW_ITERS,
+ C_COMPACTIONS, C_UNTOUCHED) = range(10)
+COUNTER_NAMES = ("events", "contacts", "merges", "bounces", "refreshes", "stale",
+                 "narrow_phase_calls", "narrow_phase_iterations", "pool_compactions",
+                 "receding_contacts")
+NCOUNT = len(COUNTER_NAMES)
+# accum
+A_DISSIPATED = 0
+NACCUM = 1
+# report of TOO_BIG / NARROW_STALLED: time, body i, body j, bounding radius, members
+NREPORT = 5
+
+
+@njit(cache=True, inline="always")
+def wrap_coord(x, L, bc):
+    """``x`` folded into ``[0, L)`` for periodic boxes (any ``x``), identity otherwise."""
+    if bc == PERIODIC:
+        x -= L * math.floor(x / L)
+        if x >= L:  # round-off of a value a hair below 0
+            x = 0.0
+    return x
+
+
+@njit(cache=True, inline="always")
+def image(dx, L, bc):
+    """Minimum-image displacement ``dx − L round(dx/L)`` (periodic), ``dx`` otherwise."""
+    if bc == PERIODIC:
+        return dx - L * math.floor(dx / L + 0.5)
+    return dx
+
+
+@njit(cache=True)
+def advance_body(b, t, X, Xu, V, q, L, I, tloc, box, dim, bc, theta):
+    """Free flight of body ``b`` from ``tloc[b]`` to ``t``: ``X += V Δt`` (wrapped), ``Xu`` (not
+    wrapped) too, ``q`` by Euler's equations (:func:`.rotation.free_rotate`)."""
+    dt = t - tloc[b]
+    if dt == 0.0:
+        return
+    for k in range(dim):
+        X[b, k] = wrap_coord(X[b, k] + V[b, k] * dt, box[k], bc)
+        Xu[b, k] += V[b, k] * dt
+    free_rotate(q[b], L[b], I[b], dt, theta, dim)
+    tloc[b] = t
+
+
+@njit(cache=True)
+def bounding_radius(off, rad):
+    """``ρ = max_i (|b_i| + r_i)``."""
+    r = 0.0
+    for i in range(off.shape[0]):
+        r = max(r, math.sqrt(off[i, 0] ** 2 + off[i, 1] ** 2 + off[i, 2] ** 2) + rad[i])
+    return r
+
+
+@njit(cache=True)
+def predict(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
+            pool_off, pool_rad, ev_t, ev_code, ev_pver, ev_ma, ev_mb,
+            box, params, iparams, counters, cand_j, cand_tb, cand_d):
+    """Set body ``i``'s one event (module docstring): its earliest contact with any body, or a
+    periodic-image refresh; ``i`` is first advanced to ``now``. Returns ``NARROW_STALLED`` if the
+    narrow phase could not decide (``ev_code[i]`` then names the partner), else ``REACHED``."""
+    dim = iparams[I_DIM]
+    bc = iparams[I_BC]
+    theta = params[P_THETA]
+    advance_body(i, now, X, Xu, V, q, L, I, tloc, box, dim, bc, theta)
+    nb = X.shape[0]
+    best = np.inf
+    code = NO_EVENT
+    bma = -1
+    bmb = -1
+    nc = 0
+    D = np.empty(3)
+    for j in range(nb):
+        if j == i or alive[j] == 0:
+            continue
+        dtj = now - tloc[j]
+        reach = rho[i] + rho[j]
+        r2 = 0.0
+        b = 0.0
+        v2 = 0.0
+        timg = np.inf
+        for k in range(3):
+            D[k] = 0.0
+        for k in range(dim):
+            d = image(X[j, k] + V[j, k] * dtj - X[i, k], box[k], bc)
+            dv = V[j, k] - V[i, k]
+            D[k] = d
+            r2 += d * d
+            b += d * dv
+            v2 += dv * dv
+            if bc == PERIODIC and dv != 0.0:
+                lim = (box[k] - reach - (d if dv > 0.0 else -d)) / abs(dv)
+                timg = min(timg, lim)
+        if now + timg < best:
+            best = now + timg
+            code = REFRESH
+        if cnt[i] == 1 and cnt[j] == 1:  # two spheres: the bounding spheres are the spheres
+            tb = contact_dt(r2, b, v2, reach * reach)
+            if now + tb < best:
+                best = now + tb
+                code = j
+                bma = 0
+                bmb = 0
+            continue
+        tb = 0.0 if r2 <= reach * reach else contact_dt(r2, b, v2, reach * reach)
+        if now + tb < best:
+            cand_j[nc] = j
+            cand_tb[nc] = tb
+            for k in range(3):
+                cand_d[nc, k] = D[k]
+            nc += 1
+    status = REACHED
+    if nc > 0:
+        order = np.argsort(cand_tb[:nc])
+        Xj = np.empty(3)
+        qj = np.empty(4)
+        si = start[i]
+        offi = pool_off[si:si + cnt[i]]
+        radi = pool_rad[si:si + cnt[i]]
+        for o in order:
+            if not now + cand_tb[o] < best:
+                break
+            j = cand_j[o]
+            for k in range(3):
+                Xj[k] = X[i, k] + cand_d[o, k]
+                qj[k] = q[j, k]
+            qj[3] = q[j, 3]
+            free_rotate(qj, L[j], I[j], now - tloc[j], theta, dim)
+            sj = start[j]
+            st, dt, ma, mb, it = first_contact_kernel(
+                X[i], V[i], q[i], L[i], I[i], offi, radi, Xj, V[j], qj, L[j], I[j],
+                pool_off[sj:sj + cnt[j]], pool_rad[sj:sj + cnt[j]], best - now,
+                params[P_TOL], theta, dim, iparams[I_MAXITER])
+            counters[C_NARROW] += 1
+            counters[C_NARROW_ITERS] += it
+            if st == STALLED:
+                best = now
+                code = j
+                status = NARROW_STALLED
+                break
+            if st == FOUND and now + dt < best:
+                best = now + dt
+                code = j
+                bma = ma
+                bmb = mb
+    ev_t[i] = best
+    ev_code[i] = code
+    ev_ma[i] = bma
+    ev_mb[i] = bmb
+    if code >= 0:
+        ev_pver[i] = ver[code]
+    return status
+
+
+@njit(cache=True)
+def predict_all(now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
+                pool_off, pool_rad, ev_t, ev_code, ev_pver, ev_ma, ev_mb,
+                box, params, iparams, counters, cand_j, cand_tb, cand_d, heap, hkey, hpos):
+    """Predict every live body's event at ``now`` and heapify (dead bodies get ``inf``).
+    Returns ``NARROW_STALLED`` if any prediction stalled, else ``REACHED``."""
+    status = REACHED
+    for i in range(X.shape[0]):
+        if alive[i] == 0:
+            ev_t[i] = np.inf
+            ev_code[i] = NO_EVENT
+            continue
+        if predict(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
+                   pool_off, pool_rad, ev_t, ev_code, ev_pver, ev_ma, ev_mb,
+                   box, params, iparams, counters, cand_j, cand_tb, cand_d) != REACHED:
+            status = NARROW_STALLED
+    queue.build(heap, hkey, hpos, ev_t)
+    return status
+
+
+@njit(cache=True)
+def compact_pool(alive, start, cnt, pool_off, pool_rad, pool_sph, iparams):
+    """Move the live member blocks to the front of the pool (in order of their start, so every
+    copy goes down and never overwrites a block not yet moved); sets the new ``top``."""
+    nb = alive.shape[0]
+    keys = np.empty(nb)
+    for b in range(nb):
+        keys[b] = start[b] if alive[b] != 0 else np.inf
+    order = np.argsort(keys)
+    top = 0
+    for o in order:
+        if alive[o] == 0:
+            break
+        s = start[o]
+        for r in range(cnt[o]):
+            for k in range(3):
+                pool_off[top + r, k] = pool_off[s + r, k]
+            pool_rad[top + r] = pool_rad[s + r]
+            pool_sph[top + r] = pool_sph[s + r]
+        start[o] = top
+        top += cnt[o]
+    iparams[I_TOP] = top
+
+
+@njit(cache=True)
+def _cross_add(a, b, f, out):
+    """``out += f (a × b)``."""
+    out[0] += f * (a[1] * b[2] - a[2] * b[1])
+    out[1] += f * (a[2] * b[0] - a[0] * b[2])
+    out[2] += f * (a[0] * b[1] - a[1] * b[0])
+
+
+@njit(cache=True)
+def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
+             pool_off, pool_rad, pool_sph, owner, ev_ma, ev_mb, box, params, iparams,
+             counters, accum, lcorr, report, heap, hkey, hpos, ev_t):
+    """Resolve the contact of body ``i`` (member ``ev_ma[i]``) with body ``j`` (member
+    ``ev_mb[i]``) at ``t``: stick or bounce (module docstring). Returns ``(status, keep, gone)``
+    with ``gone = -1`` for a bounce."""
+    dim = iparams[I_DIM]
+    bc = iparams[I_BC]
+    theta = params[P_THETA]
+    advance_body(i, t, X, Xu, V, q, L, I, tloc, box, dim, bc, theta)
+    advance_body(j, t, X, Xu, V, q, L, I, tloc, box, dim, bc, theta)
+    Xj = np.zeros(3)  # j's centre in i's image
+    s = np.zeros(3)  # lattice vector between the unwrapped centres and that image
+    for k in range(dim):
+        d = image(X[j, k] - X[i, k], box[k], bc)
+        Xj[k] = X[i, k] + d
+        if bc == PERIODIC:  # an exact lattice vector (Xu and X differ by round-off too)
+            s[k] = box[k] * math.floor(((Xu[j, k] - Xu[i, k]) - d) / box[k] + 0.5)
+    R = np.empty((3, 3))
+    xa = np.empty(3)
+    xb = np.empty(3)
+    ra_i = start[i] + ev_ma[i]
+    rb_j = start[j] + ev_mb[i]
+    quat_to_matrix(q[i], R)
+    for a in range(3):
+        xa[a] = X[i, a] + (R[a, 0] * pool_off[ra_i, 0] + R[a, 1] * pool_off[ra_i, 1]
+                           + R[a, 2] * pool_off[ra_i, 2])
+    quat_to_matrix(q[j], R)
+    for a in range(3):
+        xb[a] = Xj[a] + (R[a, 0] * pool_off[rb_j, 0] + R[a, 1] * pool_off[rb_j, 1]
+                         + R[a, 2] * pool_off[rb_j, 2])
+    rvec = np.empty(3)
+    dist = 0.0
+    for a in range(3):
+        rvec[a] = xb[a] - xa[a]
+        dist += rvec[a] * rvec[a]
+    dist = math.sqrt(dist)
+    n = np.zeros(3)
+    P = np.zeros(3)
+    fa = pool_rad[ra_i] / (pool_rad[ra_i] + pool_rad[rb_j])
+    for a in range(dim):
+        n[a] = rvec[a] / dist
+        P[a] = xa[a] + fa * rvec[a]
+    u = np.empty(3)
+    contact_velocity(X[i], V[i], q[i], L[i], I[i], Xj, V[j], q[j], L[j], I[j], P, u)
+    un = u[0] * n[0] + u[1] * n[1] + u[2] * n[2]
+    counters[C_CONTACTS] += 1
+    counters[C_EVENTS] += 1
+    ver[i] += 1
+    ver[j] += 1
+    if un >= 0.0:  # touching but not approaching (round-off of a grazing contact): nothing to do
+        counters[C_UNTOUCHED] += 1
+        return REACHED, i, -1
+    stick = iparams[I_MODEL] == STICK and not (params[P_STICK_BELOW] > 0.0
+                                                and -un >= params[P_STICK_BELOW])
+    if not stick:
+        Vj0 = np.empty(3)
+        for a in range(3):
+            Vj0[a] = V[j, a]
+        lost, _ = bounce_kernel(X[i], V[i], q[i], L[i], I[i], m[i], Xj, V[j], q[j], L[j],
+                                  I[j], m[j], P, n, params[P_E], iparams[I_ROUGH] != 0,
+                                  params[P_ET], dim)
+        accum[A_DISSIPATED] += lost
+        J = np.empty(3)
+        for a in range(3):
+            J[a] = m[j] * (V[j, a] - Vj0[a])
+        _cross_add(s, J, 1.0, lcorr)
+        counters[C_BOUNCES] += 1
+        return REACHED, i, -1
+    keep = min(i, j)
+    gone = max(i, j)
+    ni = cnt[i]
+    nj = cnt[j]
+    nn = ni + nj
+    if iparams[I_TOP] + nn > pool_off.shape[0]:
+        compact_pool(alive, start, cnt, pool_off, pool_rad, pool_sph, iparams)
+        counters[C_COMPACTIONS] += 1
+    top = iparams[I_TOP]
+    Xn = np.empty(3)
+    Vn = np.empty(3)
+    qn = np.empty(4)
+    Ln = np.empty(3)
+    In = np.empty(3)
+    si = start[i]
+    sj = start[j]
+    lost = merge_kernel(X[i], V[i], q[i], L[i], I[i], m[i], pool_off[si:si + ni], Xj, V[j],
+                        q[j], L[j], I[j], m[j], pool_off[sj:sj + nj], dim,
+                        Xn, Vn, qn, Ln, In, pool_off[top:top + nn])
+    for r in range(ni):
+        pool_rad[top + r] = pool_rad[si + r]
+        pool_sph[top + r] = pool_sph[si + r]
+    for r in range(nj):
+        pool_rad[top + ni + r] = pool_rad[sj + r]
+        pool_sph[top + ni + r] = pool_sph[sj + r]
+    rn = bounding_radius(pool_off[top:top + nn], pool_rad[top:top + nn])
+    if bc == PERIODIC:
+        for k in range(dim):
+            if not box[k] >= 4.0 * rn + params[P_MARGIN]:
+                report[0] = t
+                report[1] = i
+                report[2] = j
+                report[3] = rn
+                report[4] = nn
+                ver[i] -= 1  # nothing was applied: the bodies are as predicted
+                ver[j] -= 1
+                counters[C_CONTACTS] -= 1
+                counters[C_EVENTS] -= 1
+                return TOO_BIG, i, j
+    _cross_add(s, V[j], -m[j], lcorr)
+    mt = m[i] + m[j]
+    for k in range(3):
+        Xu[keep, k] = (m[i] * Xu[i, k] + m[j] * (Xu[i, k] + (Xj[k] - X[i, k]))) / mt
+        X[keep, k] = wrap_coord(Xn[k], box[k], bc) if k < dim else 0.0
+        V[keep, k] = Vn[k]
+        L[keep, k] = Ln[k]
+        I[keep, k] = In[k]
+        q[keep, k] = qn[k]
+    q[keep, 3] = qn[3]
+    m[keep] = mt
+    rho[keep] = rn
+    start[keep] = top
+    cnt[keep] = nn
+    iparams[I_TOP] = top + nn
+    for r in range(nn):
+        owner[pool_sph[top + r]] = keep
+    alive[gone] = 0
+    cnt[gone] = 0
+    tloc[keep] = t
+    ev_t[gone] = np.inf
+    queue.update(gone, np.inf, heap, hkey, hpos)
+    accum[A_DISSIPATED] += lost
+    counters[C_MERGES] += 1
+    return REACHED, keep, gone
+
+
+@njit(cache=True)
+def run(X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
+        pool_off, pool_rad, pool_sph, owner,
+        ev_t, ev_code, ev_pver, ev_ma, ev_mb, heap, hkey, hpos,
+        box, params, iparams, counters, accum, lcorr, report, cand_j, cand_tb, cand_d,
+        t_end, budget):
+    """Process events in time order while they come before ``t_end`` and fewer than ``budget``
+    contacts have been resolved. Returns ``REACHED``, ``BUDGET``, ``TOO_BIG`` (a merge would
+    make a body too big for the periodic box; nothing applied, ``report`` says which),
+    ``NARROW_STALLED`` (the narrow phase could not decide; ``report`` says which pair) or
+    ``INVALID`` (a non-finite event time)."""
+    done = 0
+    while True:
+        i = heap[0]
+        t = hkey[0]
+        if math.isnan(t):
+            return INVALID
+        if not t < t_end:
+            return REACHED
+        if done >= budget:
+            return BUDGET
+        code = ev_code[i]
+        again = i
+        other = -1
+        if code >= 0:
+            j = code
+            if alive[j] == 0 or ver[j] != ev_pver[i]:
+                counters[C_STALE] += 1
+            else:
+                st, keep, gone = _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start,
+                                          cnt, ver, pool_off, pool_rad, pool_sph, owner, ev_ma,
+                                          ev_mb, box, params, iparams, counters, accum, lcorr,
+                                          report, heap, hkey, hpos, ev_t)
+                if st != REACHED:
+                    return st
+                done += 1
+                again = keep
+                if gone < 0:
+                    other = j
+        else:
+            counters[C_REFRESHES] += 1
+        for b in (again, other):
+            if b < 0:
+                continue
+            st = predict(b, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
+                         pool_off, pool_rad, ev_t, ev_code, ev_pver, ev_ma, ev_mb,
+                         box, params, iparams, counters, cand_j, cand_tb, cand_d)
+            if st != REACHED:
+                report[0] = t
+                report[1] = b
+                report[2] = ev_code[b]
+                return st
+            queue.update(b, ev_t[b], heap, hkey, hpos)
+
+
+@njit(cache=True)
+def sync_all(t, X, Xu, V, q, L, I, tloc, alive, box, params, iparams):
+    """Advance every live body to ``t``."""
+    for b in range(X.shape[0]):
+        if alive[b] != 0:
+            advance_body(b, t, X, Xu, V, q, L, I, tloc, box, iparams[I_DIM], iparams[I_BC],
+                         params[P_THETA])
+
+
+@njit(cache=True)
+def member_state(X, V, q, L, I, alive, start, cnt, pool_off, pool_sph, pos, vel):
+    """World positions ``X + R b_i`` and velocities ``V + ω × R b_i`` of every sphere into
+    ``pos``, ``vel`` (``(N, 3)``, rows by sphere index); bodies must be synchronised."""
+    R = np.empty((3, 3))
+    w = np.empty(3)
+    Lb = np.empty(3)
+    for b in range(X.shape[0]):
+        if alive[b] == 0:
+            continue
+        quat_to_matrix(q[b], R)
+        for a in range(3):  # ω = R I⁻¹ Rᵀ L
+            Lb[a] = (R[0, a] * L[b, 0] + R[1, a] * L[b, 1] + R[2, a] * L[b, 2]) / I[b, a]
+        for a in range(3):
+            w[a] = R[a, 0] * Lb[0] + R[a, 1] * Lb[1] + R[a, 2] * Lb[2]
+        for r in range(start[b], start[b] + cnt[b]):
+            sph = pool_sph[r]
+            for a in range(3):
+                pos[sph, a] = X[b, a] + (R[a, 0] * pool_off[r, 0] + R[a, 1] * pool_off[r, 1]
+                                         + R[a, 2] * pool_off[r, 2])
+            d0 = pos[sph, 0] - X[b, 0]
+            d1 = pos[sph, 1] - X[b, 1]
+            d2 = pos[sph, 2] - X[b, 2]
+            vel[sph, 0] = V[b, 0] + w[1] * d2 - w[2] * d1
+            vel[sph, 1] = V[b, 1] + w[2] * d0 - w[0] * d2
+            vel[sph, 2] = V[b, 2] + w[0] * d1 - w[1] * d0
+
+
+@njit(cache=True)
+def rotational_energies(q, L, I, alive):
+    """``½ Σ L_b,k²/I_k`` per body (0 for dead bodies)."""
+    out = np.zeros(q.shape[0])
+    for b in range(q.shape[0]):
+        if alive[b] != 0:
+            out[b] = rotational_energy(q[b], L[b], I[b])
+    return out
+
+
+@njit(cache=True)
+def max_member_overlap(pos, rad, owner, box, dim, bc):
+    """Largest ``1 − |x_j − x_i|/(r_i + r_j)`` over sphere pairs of *different* bodies (minimum
+    image), 0 if none overlap; all pairs, ``O(N²)`` (a test and diagnostics tool)."""
+    worst = 0.0
+    n = pos.shape[0]
+    for i in range(n):
+        for j in range(i + 1, n):
+            if owner[i] == owner[j]:
+                continue
+            d2 = 0.0
+            for k in range(dim):
+                d = image(pos[j, k] - pos[i, k], box[k], bc)
+                d2 += d * d
+            s = rad[i] + rad[j]
+            if d2 < s * s:
+                ov = 1.0 - math.sqrt(d2) / s
+                worst = max(worst, ov)
+    return worst
+
+
+@njit(cache=True)
+def body_forces(pos, acc, mass, X, alive, start, cnt, pool_sph, F, T):
+    """Gravity summed over each body's members (REFERENCE.md §7, pkdgrav's rigid aggregates):
+    ``F_b = Σ_k m_k a_k`` and the torque about the centre of mass
+    ``τ_b = Σ_k (x_k − X_b) × m_k a_k``, ``k`` over the members of ``b``. ``pos``, ``acc``:
+    ``(N, 3)`` member positions and accelerations by sphere index (bodies synchronised);
+    ``F``, ``T``: ``(nb, 3)`` outputs (zero rows for dead bodies). Pairs inside one body add
+    nothing analytically (central forces) and round-off only numerically."""
+    for b in range(X.shape[0]):
+        for k in range(3):
+            F[b, k] = 0.0
+            T[b, k] = 0.0
+        if alive[b] == 0:
+            continue
+        for r in range(start[b], start[b] + cnt[b]):
+            s = pool_sph[r]
+            f0 = mass[s] * acc[s, 0]
+            f1 = mass[s] * acc[s, 1]
+            f2 = mass[s] * acc[s, 2]
+            d0 = pos[s, 0] - X[b, 0]
+            d1 = pos[s, 1] - X[b, 1]
+            d2 = pos[s, 2] - X[b, 2]
+            F[b, 0] += f0
+            F[b, 1] += f1
+            F[b, 2] += f2
+            T[b, 0] += d1 * f2 - d2 * f1
+            T[b, 1] += d2 * f0 - d0 * f2
+            T[b, 2] += d0 * f1 - d1 * f0
+
+
+@njit(cache=True)
+def internal_potential(pos, mass, alive, start, cnt, pool_sph, G):
+    """``W_int = −G Σ_b Σ_{k<l ∈ b} m_k m_l / |x_k − x_l|``: the potential energy of the pairs
+    inside rigid bodies (constant between merges; a merge moves the pairs between the two
+    bodies from the inter-body potential into it). ``O(Σ_b n_b²)``."""
+    w = 0.0
+    for b in range(alive.shape[0]):
+        if alive[b] == 0:
+            continue
+        s0 = start[b]
+        s1 = s0 + cnt[b]
+        for r in range(s0, s1):
+            k = pool_sph[r]
+            for u in range(r + 1, s1):
+                j = pool_sph[u]
+                d2 = ((pos[j, 0] - pos[k, 0]) ** 2 + (pos[j, 1] - pos[k, 1]) ** 2
+                      + (pos[j, 2] - pos[k, 2]) ** 2)
+                w -= mass[k] * mass[j] / math.sqrt(d2)
+    return G * w

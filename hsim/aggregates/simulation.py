@@ -1,0 +1,872 @@
+"""The public front of the aggregate engine: :class:`AggregateSimulation`.
+
+Scenes whose ``collisions.model`` is ``stick`` or ``aggregate_bounce`` run on bodies, not
+spheres (:mod:`.engine`): every sphere starts as a monomer body, sticking contacts merge bodies
+into rigid aggregates (mass, momentum and angular momentum conserved; Richardson 1995,
+REFERENCE.md §6), bouncing contacts use the inverse-inertia impulse law, and between events
+bodies move torque-free. The driver mirrors :class:`hsim.Simulation`: the compiled loop runs to
+the next system time (a frame, a checkpoint, an observation, a gravity kick, the end), then every
+body is synchronised there.
+
+**Checkpoints** (:meth:`AggregateSimulation.checkpoint`, :mod:`hsim.io.checkpoint`) hold the
+engine's whole state verbatim: every body array, the member pool (``2N`` rows stored as
+``(N, 2, ...)``), the predicted events and the heap, the counters and parameters. A run resumed
+from one (:meth:`AggregateSimulation.from_checkpoint`) therefore continues bit for bit: a checkpoint
+is taken at a system time, after the sync, and the pending predictions made before it are the ones
+the uninterrupted run goes on with. The cluster-size history of a resumed run starts at the
+checkpoint (the H5MD frames keep the body ids of every frame).
+
+**Gravity** (``gravity: {G, method, theta, dt}``, open box; REFERENCE.md §7, Richardson et al.
+2000): kick–drift–kick. At a kick every member sphere ``k`` gets ``a_k`` from
+:func:`hsim.gravity.accelerations` (members carry their own masses), summed per body into
+``F_b = Σ m_k a_k`` and ``τ_b = Σ (x_k − X_b) × m_k a_k`` (:func:`.engine.body_forces`); the
+half-kick is ``V_b += F_b/m_b · h/2``, ``L_b += τ_b · h/2`` (world frame). The drift between kicks
+is the event engine: exact contacts, torque-free rotation. This is the splitting of
+Dullweber, Leimkuhler & McLachlan (1997) with exact free flights, so the energy error is
+``O(h²)``. The potential energy reported is the inter-body one,
+``W = −G Σ_{k<l, different bodies} m_k m_l/r_kl``; the pairs inside bodies
+(``internal_potential_energy``) are constant between merges, and a merge moves the pairs
+between the two bodies from ``W`` into it, so the conserved total is
+``K + W + W_int + E_dissipated``.
+
+Example::
+
+    from hsim.aggregates.simulation import AggregateSimulation
+    sim = AggregateSimulation("configs/aggregation_gas.yaml")
+    sim.run(until=20.0)
+    print(sim.summary()["largest_cluster"], sim.cluster_size_distribution()[-1]["mean_size"])
+    sim.save_checkpoint("gas.ckpt")
+    later = AggregateSimulation.from_checkpoint("gas.ckpt")   # continues bit for bit
+"""
+import math
+import time as _time
+
+import numpy as np
+import yaml
+
+from hsim.boundary import KINDS, PERIODIC
+from hsim.errors import SceneError, SimulationError
+from hsim.scene import Scene, build_particles, load_scene
+
+from . import engine as E
+from .rotation import THETA_STEP
+
+MODELS = ("stick", "aggregate_bounce")
+CHUNK = 200_000  # contacts per call of the compiled loop between progress calls
+MAX_ITER = 1_000_000  # conservative-advancement steps before the narrow phase gives up
+OBSERVABLES = ("kinetic_energy", "rotational_energy", "momentum", "energy_dissipated",
+               "n_bodies", "largest_cluster", "energy_error", "angular_momentum_error")
+GRAVITY_OBSERVABLES = ("potential_energy", "internal_potential_energy", "total_energy")
+# engine arrays a checkpoint stores verbatim: one row per body slot (N of them) ...
+BODY_ARRAYS = ("X", "Xu", "V", "q", "L", "I", "m", "rho", "tloc", "alive", "start", "cnt", "ver",
+               "owner", "ev_t", "ev_code", "ev_pver", "ev_ma", "ev_mb", "heap", "hkey", "hpos")
+# ... and the member pool, 2N rows, stored as (N, 2, ...)
+POOL_ARRAYS = ("pool_off", "pool_rad", "pool_sph")
+GRAVITY_STATE = ("gravity_step", "gravity_next_kick", "gravity_open", "gravity_kicks")
+
+
+class AggregateSimulation:
+    """An event-driven simulation of sticking or bouncing rigid aggregates.
+
+    ``AggregateSimulation(scene, *, engine=None, resolver=None, log_capacity=0,
+    observe_every=None)``: ``scene`` is a mapping, a YAML path or a :class:`~hsim.scene.Scene`
+    with ``collisions.model`` ``stick`` or ``aggregate_bounce``, dimension 2 or 3 and an open or
+    periodic box. ``engine`` may only be ``None`` or ``"fast"`` (there is one aggregate engine);
+    ``resolver`` and ``log_capacity`` exist for signature compatibility with
+    :class:`hsim.Simulation` and must stay at their defaults. ``observe_every``: time between
+    records of :meth:`cluster_size_distribution` (default ``output.every``, else ``run.until/50``;
+    a resumed run keeps the value of the run it continues). ``_checkpoint``: a checkpoint dict
+    to continue from (:meth:`from_checkpoint`). A ``gravity`` section (open box) adds
+    self-gravity between events (module docstring).
+    """
+
+    def __init__(self, scene, *, engine=None, resolver=None, log_capacity=0,
+                 observe_every=None, _checkpoint=None):
+        self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
+        sc = self.scene
+        c = sc.collisions
+        if c.model not in MODELS:
+            raise SceneError("collisions.model", c.model, "stick or aggregate_bounce for an "
+                             "AggregateSimulation (other models run in hsim.Simulation)")
+        if engine not in (None, "fast"):
+            raise ValueError(f"engine: got {engine!r}; expected fast (the one aggregate engine)")
+        if resolver is not None:
+            raise ValueError(f"resolver: got {resolver!r}; expected None (aggregates take their "
+                             "collision law from collisions.model)")
+        if log_capacity:
+            raise ValueError(f"log_capacity: got {log_capacity!r}; expected 0 (no collision log "
+                             "for aggregates)")
+        if sc.dimension == 1:
+            raise SceneError("dimension", 1, f"2 or 3 for collisions.model {c.model} (rigid "
+                             "aggregates need a plane or space to spin in)")
+        if sc.box.kind == "walls":
+            raise SceneError("box.kind", "walls", f"open or periodic for collisions.model "
+                             f"{c.model}")
+        if sc.gravity is not None and sc.box.kind != "open":  # the scene refuses periodic too
+            raise SceneError("gravity", sc.gravity.model_dump(),
+                             f"an open box for gravity with collisions.model {c.model}")
+        self.engine_name = "aggregate"
+        self.gravity = _BodyLeapfrog(sc.gravity) if sc.gravity is not None else None
+        self.time = 0.0
+        self.frame = 0
+        self.status = "ready"
+        self.wall_s = 0.0
+        self.cpu_s = 0.0
+        self._writer = None
+        self._n_obs = 0
+        self._history = []
+        ck = _checkpoint
+        if ck is None:
+            p = build_particles(sc)
+            self._build(p.position, p.velocity, p.radius, p.mass, p.box_size)
+        else:
+            acc = ck["accumulators"]
+            box = (None if sc.box.kind != "periodic"
+                   else np.array([acc[f"box_{k}"] for k in range(sc.dimension)]))
+            self._build(ck["position"], ck["velocity"], ck["radius"], ck["mass"], box,
+                        predict=False)
+            self._restore(ck)
+            if observe_every is None:
+                observe_every = None if math.isnan(acc["observe_every"]) else acc["observe_every"]
+        if observe_every is None and ck is None:
+            observe_every = (sc.output.every if sc.output is not None else
+                             sc.run.until / 50 if sc.run.until is not None else None)
+        if observe_every is not None and not (math.isfinite(observe_every)
+                                              and observe_every > 0):
+            raise ValueError(f"observe_every: got {observe_every!r}; expected a positive time")
+        self.observe_every = observe_every
+        if ck is None:
+            d = self.diagnostics(overlap=False)
+            self.energy_initial = d["total_energy"]
+            self.momentum_initial = d["momentum"].copy()
+            self.angular_momentum_initial = d["angular_momentum"].copy()
+            self._p_scale = d["momentum_scale"]
+            self._l_scale = d["angular_momentum_scale"]
+        self._observe()
+
+    # -- construction ------------------------------------------------------------------------
+    @classmethod
+    def from_yaml(cls, path, overrides=(), **kwargs):
+        """Load a scene file, apply ``key=value`` overrides, build the simulation."""
+        return cls(load_scene(path, overrides), **kwargs)
+
+    @classmethod
+    def from_checkpoint(cls, path, **kwargs):
+        """Continue from a standalone checkpoint file (:meth:`save_checkpoint`), or from the
+        last checkpoint inside an H5MD trajectory; the run then goes on bit for bit as the one
+        that wrote it. Keyword arguments as for the constructor."""
+        from hsim.io.checkpoint import load_checkpoint
+        ckpt = load_checkpoint(path)
+        if "agg_X" not in ckpt["per_particle"]:
+            raise ValueError(f"{path}: not a checkpoint of an aggregate run (no per-particle "
+                             "agg_X); hsim.Simulation.from_checkpoint reads sphere runs")
+        return cls(load_scene(yaml.safe_load(ckpt["scene_yaml"])), _checkpoint=ckpt, **kwargs)
+
+    def _build(self, position, velocity, radius, mass, box_size, predict=True):
+        sc = self.scene
+        c = sc.collisions
+        dim = sc.dimension
+        position = np.asarray(position, dtype=np.float64)
+        n = len(position)
+        radius = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,))
+        mass = np.broadcast_to(np.asarray(mass, dtype=np.float64), (n,))
+        self.n = n
+        self.dim = dim
+        self.bc = KINDS[sc.box.kind]
+        kappa = getattr(c, "inertia_factor", None)
+        kappa = (0.4 if dim == 3 else 0.5) if kappa is None else float(kappa)
+        self.kappa = kappa
+        self.sphere_radius = np.ascontiguousarray(radius, dtype=np.float64)
+        self.sphere_mass = np.ascontiguousarray(mass, dtype=np.float64)
+        a = {}
+        a["X"] = np.zeros((n, 3))
+        a["X"][:, :dim] = position
+        a["Xu"] = a["X"].copy()
+        a["V"] = np.zeros((n, 3))
+        a["V"][:, :dim] = velocity
+        a["q"] = np.zeros((n, 4))
+        a["q"][:, 0] = 1.0
+        a["L"] = np.zeros((n, 3))
+        a["I"] = np.repeat((kappa * mass * radius ** 2)[:, None], 3, axis=1)
+        a["m"] = self.sphere_mass.copy()
+        a["rho"] = self.sphere_radius.copy()
+        a["tloc"] = np.zeros(n)
+        a["alive"] = np.ones(n, dtype=np.int64)
+        a["start"] = np.arange(n, dtype=np.int64)
+        a["cnt"] = np.ones(n, dtype=np.int64)
+        a["ver"] = np.zeros(n, dtype=np.int64)
+        a["pool_off"] = np.zeros((2 * n, 3))
+        a["pool_rad"] = np.zeros(2 * n)
+        a["pool_rad"][:n] = self.sphere_radius
+        a["pool_sph"] = np.full(2 * n, -1, dtype=np.int64)
+        a["pool_sph"][:n] = np.arange(n)
+        a["owner"] = np.arange(n, dtype=np.int64)
+        for k in ("ev_code", "ev_pver", "ev_ma", "ev_mb", "heap", "hpos"):
+            a[k] = np.zeros(n, dtype=np.int64)
+        a["ev_t"] = np.full(n, np.inf)
+        a["hkey"] = np.zeros(n)
+        box = np.ones(3)
+        if sc.box.kind == "periodic":
+            box[:dim] = box_size
+        a["box"] = box
+        params = np.zeros(E.NPARAM)
+        iparams = np.zeros(E.NIPARAM, dtype=np.int64)
+        r_min = float(self.sphere_radius.min())
+        self.margin = 2.0 * float(self.sphere_radius.max())
+        params[E.P_TOL] = 1e-10 * r_min
+        params[E.P_THETA] = THETA_STEP
+        params[E.P_MARGIN] = self.margin
+        iparams[E.I_DIM] = dim
+        iparams[E.I_BC] = self.bc
+        iparams[E.I_TOP] = n
+        iparams[E.I_MAXITER] = MAX_ITER
+        a["params"] = params
+        a["iparams"] = iparams
+        self.a = a
+        self._set_law(c)
+        a["counters"] = np.zeros(E.NCOUNT, dtype=np.int64)
+        a["accum"] = np.zeros(E.NACCUM)
+        a["lcorr"] = np.zeros(3)
+        a["report"] = np.zeros(E.NREPORT)
+        a["cand_j"] = np.zeros(n, dtype=np.int64)
+        a["cand_tb"] = np.zeros(n)
+        a["cand_d"] = np.zeros((n, 3))
+        if self.bc == PERIODIC:
+            need = 4.0 * float(self.sphere_radius.max()) + self.margin
+            if np.any(box[:dim] <= need):
+                raise SceneError("box.size", box[:dim].tolist(),
+                                 f"sides > 4 x the largest radius + a diameter = {need:.6g} "
+                                 "(aggregates need room for their images)")
+        if predict:
+            self._predict_all(0.0)
+
+    def _predict_all(self, now):
+        """Predict every body's event at ``now`` (all synchronised there) and rebuild the heap."""
+        st = E.predict_all(now, *self._args("X", "Xu", "V", "q", "L", "I", "m", "rho", "tloc",
+                                            "alive", "start", "cnt", "ver", "pool_off",
+                                            "pool_rad", "ev_t", "ev_code", "ev_pver", "ev_ma",
+                                            "ev_mb", "box", "params", "iparams", "counters",
+                                            "cand_j", "cand_tb", "cand_d", "heap", "hkey",
+                                            "hpos"))
+        if st != E.REACHED:
+            raise SimulationError(f"the narrow phase stalled while predicting every body's "
+                                  f"event at t = {now:.17g}")
+
+    def _restore(self, ck):
+        """Put the engine state of checkpoint ``ck`` back (the arrays were just allocated)."""
+        a = self.a
+        pp, cnt, acc = ck["per_particle"], ck["counters"], ck["accumulators"]
+        for k in BODY_ARRAYS + POOL_ARRAYS:
+            a[k][...] = np.asarray(pp[f"agg_{k}"]).reshape(a[k].shape)
+        for k, name in enumerate(E.COUNTER_NAMES):
+            a["counters"][k] = cnt[name]
+        for k in range(E.NIPARAM):
+            a["iparams"][k] = cnt[f"iparam_{k}"]
+        for k in range(E.NPARAM):
+            a["params"][k] = acc[f"param_{k}"]
+        for k in range(3):
+            a["lcorr"][k] = acc[f"lcorr_{k}"]
+        a["accum"][E.A_DISSIPATED] = acc["energy_dissipated"]
+        self.margin = float(a["params"][E.P_MARGIN])
+        self._n_obs = int(cnt["observations"])
+        self.energy_initial = acc["energy_initial"]
+        self.momentum_initial = np.array([acc[f"momentum_initial_{k}"]
+                                          for k in range(self.dim)])
+        self.angular_momentum_initial = np.array([acc[f"angular_momentum_initial_{k}"]
+                                                  for k in range(3)])
+        self._p_scale = acc["momentum_scale"]
+        self._l_scale = acc["angular_momentum_scale"]
+        self.wall_s, self.cpu_s = acc["wall_s"], acc["cpu_s"]
+        self.time = float(ck["time"])
+        self.frame = int(ck["step"])
+        if self.gravity is not None:
+            self.gravity.restore(acc)
+
+    def set_collisions(self, collisions):
+        """Switch the contact law from now on, e.g. grow aggregates with ``stick``, then let them
+        bounce: ``sim.set_collisions({"model": "aggregate_bounce", "e": 1.0})``. ``collisions``
+        is a ``collisions`` mapping, validated like the scene's (``SceneError`` naming the key);
+        the inertia factor cannot change (the bodies are built)."""
+        data = self.scene.to_dict()
+        data["collisions"] = collisions
+        scene = load_scene(data)
+        c = scene.collisions
+        if c.model not in MODELS:
+            raise SceneError("collisions.model", c.model, "stick or aggregate_bounce")
+        kappa = getattr(c, "inertia_factor", None)
+        if kappa is not None and kappa != self.kappa:
+            raise SceneError("collisions.inertia_factor", kappa,
+                             f"the bodies' inertia factor {self.kappa} (or nothing)")
+        self.scene = scene
+        self._set_law(c)
+
+    def set_gravity(self, gravity):
+        """Switch self-gravity on from now on, e.g. grow aggregates first and then let them
+        orbit: ``sim.set_gravity({"G": 1.0, "method": "direct", "dt": 0.01})``. ``gravity`` is
+        a ``gravity`` mapping, validated like the scene's (open box). The first kick happens at
+        the next :meth:`run`. The initial energy gains the potential energy now, so that
+        ``energy_error`` goes on measuring ``K + W + W_int + E_dissipated`` against its start.
+        Only a run without gravity and without an attached trajectory (whose observables are
+        fixed) can switch."""
+        if self.gravity is not None:
+            raise ValueError("set_gravity: the run has gravity already (it cannot change "
+                             "mid-run)")
+        if self._writer is not None:
+            raise ValueError("set_gravity: a trajectory is attached (its observables have no "
+                             "potential energy); call it before attach_output")
+        data = self.scene.to_dict()
+        data["gravity"] = gravity
+        scene = load_scene(data)
+        if scene.box.kind != "open":
+            raise SceneError("gravity", scene.gravity.model_dump(),
+                             f"an open box for gravity with collisions.model "
+                             f"{scene.collisions.model}")
+        g = _BodyLeapfrog(scene.gravity)
+        pos, _ = self._members()
+        self.energy_initial += g.potential_energy(pos[:, :self.dim], self.sphere_mass)
+        self.scene = scene
+        self.gravity = g
+
+    def _set_law(self, c):
+        params, iparams = self.a["params"], self.a["iparams"]
+        iparams[E.I_ROUGH] = 0
+        params[E.P_ET] = 0.0
+        params[E.P_STICK_BELOW] = 0.0
+        if c.model == "stick":
+            iparams[E.I_MODEL] = E.STICK
+            params[E.P_STICK_BELOW] = c.stick_below or 0.0
+            params[E.P_E] = 1.0 if c.e is None else c.e
+        else:
+            iparams[E.I_MODEL] = E.BOUNCE
+            params[E.P_E] = c.e
+            if c.e_t is not None:
+                iparams[E.I_ROUGH] = 1
+                params[E.P_ET] = c.e_t
+
+    def _args(self, *names):
+        return tuple(self.a[k] for k in names)
+
+    # -- state -------------------------------------------------------------------------------
+    @property
+    def n_bodies(self):
+        """Number of bodies (monomers and aggregates) now."""
+        return int(self.a["alive"].sum())
+
+    @property
+    def state(self):
+        """Read-only sphere state now: ``position``, ``velocity`` (``(N, d)``: member centres and
+        their velocities ``V + ω × R b``), ``radius``, ``mass`` and ``body`` (the id of the body
+        each sphere belongs to: the lowest sphere index that ever merged into it, stable in
+        time)."""
+        pos, vel = self._members()
+        arrays = {"position": pos[:, :self.dim], "velocity": vel[:, :self.dim],
+                  "radius": self.sphere_radius, "mass": self.sphere_mass,
+                  "body": self.a["owner"]}
+        return {k: _frozen(np.array(v)) for k, v in arrays.items()}
+
+    @property
+    def bodies(self):
+        """Read-only body state now, one row per live body: ``id``, ``position`` (centre of
+        mass, wrapped), ``velocity``, ``quaternion`` (body → world), ``angular_momentum`` (about
+        the centre of mass), ``spin`` (``ω = R I⁻¹ Rᵀ L``), ``inertia`` (principal moments),
+        ``mass``, ``n_members``, ``bounding_radius``. Vectors have 3 columns (``z = 0`` in 2D)."""
+        a = self.a
+        ids = np.flatnonzero(a["alive"])
+        spins = np.array([_spin(a["q"][b], a["L"][b], a["I"][b]) for b in ids]).reshape(-1, 3)
+        arrays = {"id": ids, "position": a["X"][ids], "velocity": a["V"][ids],
+                  "quaternion": a["q"][ids], "angular_momentum": a["L"][ids], "spin": spins,
+                  "inertia": a["I"][ids], "mass": a["m"][ids], "n_members": a["cnt"][ids],
+                  "bounding_radius": a["rho"][ids]}
+        return {k: _frozen(np.array(v)) for k, v in arrays.items()}
+
+    def _members(self):
+        pos = np.zeros((self.n, 3))
+        vel = np.zeros((self.n, 3))
+        E.member_state(*self._args("X", "V", "q", "L", "I", "alive", "start", "cnt",
+                                   "pool_off", "pool_sph"), pos, vel)
+        return pos, vel
+
+    def cluster_sizes(self):
+        """``{size: count}`` of the live bodies now (size = number of member spheres)."""
+        a = self.a
+        sizes, counts = np.unique(a["cnt"][a["alive"] != 0], return_counts=True)
+        return {int(s): int(k) for s, k in zip(sizes, counts)}
+
+    def cluster_size_distribution(self):
+        """The cluster sizes recorded at ``t = 0``, at every ``observe_every`` and at the end of
+        each :meth:`run`: a list of ``{time, n_bodies, sizes ({size: count}), mean_size
+        (N/n_bodies), weighted_mean_size (Σ s²/Σ s), largest}``."""
+        return [dict(h, sizes=dict(h["sizes"])) for h in self._history]
+
+    def _observe(self):
+        sizes = self.cluster_sizes()
+        s = np.array(list(sizes), dtype=float)
+        k = np.array(list(sizes.values()), dtype=float)
+        rec = {"time": self.time, "n_bodies": int(k.sum()), "sizes": sizes,
+               "mean_size": float((s * k).sum() / k.sum()),
+               "weighted_mean_size": float((s * s * k).sum() / (s * k).sum()),
+               "largest": int(s.max())}
+        if self._history and self._history[-1]["time"] == self.time:
+            self._history[-1] = rec
+        else:
+            self._history.append(rec)
+
+    def diagnostics(self, overlap=True):
+        """Energies, momenta and their errors, counters and the largest overlap, now.
+
+        ``kinetic_energy`` is translational + rotational; ``total_energy`` is that plus, with
+        gravity, ``potential_energy`` (between bodies) and ``internal_potential_energy`` (inside
+        bodies; module docstring); ``energy_error`` is
+        ``(E_total + E_dissipated − E_0)/|E_0|``. ``angular_momentum`` is the total orbital + spin
+        angular momentum about the origin (3-vector; in a periodic box of unwrapped centres,
+        less the image bookkeeping of :mod:`.engine`), and ``angular_momentum_error`` is
+        ``max_k |L_k − L_0,k|`` over ``Σ_b |X_b × m_b V_b| + |L_b|`` (the larger of its value at
+        the start and now); ``momentum_drift`` is ``max_k |P_k − P_0,k| / Σ_b m_b |V_b|``.
+        ``max_overlap`` is the largest ``1 − r/(r_i + r_j)`` over spheres of different bodies
+        (all pairs, skipped with ``overlap=False``).
+        """
+        a = self.a
+        alive = a["alive"] != 0
+        m, V, X, L = a["m"][alive], a["V"][alive], a["Xu"][alive], a["L"][alive]
+        ke_t = float(0.5 * np.sum(m * np.sum(V * V, axis=1)))
+        ke_r = float(E.rotational_energies(a["q"], a["L"], a["I"], a["alive"]).sum())
+        P = (m[:, None] * V).sum(axis=0)[:self.dim]
+        orb = np.cross(X, m[:, None] * V)
+        Lt = orb.sum(axis=0) + L.sum(axis=0) - a["lcorr"]
+        p_scale = float(np.sum(m * np.linalg.norm(V, axis=1)))
+        l_scale = float(np.sum(np.linalg.norm(orb, axis=1) + np.linalg.norm(L, axis=1)))
+        cnt = a["counters"]
+        d = {"time": self.time, "kinetic_energy": ke_t + ke_r,
+             "translational_energy": ke_t, "rotational_energy": ke_r,
+             "energy_dissipated": float(a["accum"][E.A_DISSIPATED]),
+             "momentum": P, "angular_momentum": Lt,
+             "momentum_scale": p_scale, "angular_momentum_scale": l_scale,
+             "n_bodies": int(alive.sum()), "largest_cluster": int(a["cnt"][alive].max()),
+             **{name: int(cnt[k]) for k, name in enumerate(E.COUNTER_NAMES)}}
+        d["collisions"] = d["contacts"]
+        d["total_energy"] = d["kinetic_energy"]
+        pos = None
+        if self.gravity is not None:
+            pos, _ = self._members()
+            w_all = self.gravity.potential_energy(pos[:, :self.dim], self.sphere_mass)
+            w_int = float(E.internal_potential(pos, self.sphere_mass, a["alive"], a["start"],
+                                               a["cnt"], a["pool_sph"], self.gravity.G))
+            d["potential_energy"] = w_all - w_int
+            d["internal_potential_energy"] = w_int
+            d["total_energy"] = d["kinetic_energy"] + w_all
+            d["gravity_kicks"] = self.gravity.kicks
+            d["gravity_step"] = self.gravity.step
+        if hasattr(self, "energy_initial"):
+            e0 = self.energy_initial
+            d["energy_error"] = ((d["total_energy"] + d["energy_dissipated"] - e0) / abs(e0)
+                                 if e0 else 0.0)
+            d["momentum_drift"] = (float(np.max(np.abs(P - self.momentum_initial), initial=0.0))
+                                   / (max(self._p_scale, p_scale) or 1.0))
+            d["angular_momentum_error"] = (
+                float(np.max(np.abs(Lt - self.angular_momentum_initial)))
+                / (max(self._l_scale, l_scale) or 1.0))
+        if overlap:
+            if pos is None:
+                pos, _ = self._members()
+            d["max_overlap"] = float(E.max_member_overlap(pos, self.sphere_radius, a["owner"],
+                                                          a["box"], self.dim, self.bc))
+        return d
+
+    # -- running -----------------------------------------------------------------------------
+    def run(self, until=None, events=None, progress=None):
+        """Run to absolute time ``until`` and/or for ``events`` more contacts (merges and
+        bounces). Frames (if :meth:`attach_output` was called) and cluster-size observations are
+        taken on the way at their exact times. Returns the status: ``completed``,
+        ``max_events`` or ``free_flight`` (no contact can ever happen again). Raises
+        :class:`~hsim.errors.SimulationError` if a growing aggregate no longer fits the periodic
+        box (status ``too_big``) or the contact search cannot decide."""
+        if until is None and events is None:
+            raise ValueError("run: give until=<time> and/or events=<count>")
+        t_end = math.inf if until is None else float(until)
+        if not t_end >= self.time:
+            raise ValueError(f"run.until: got {until!r}; expected a time >= the current "
+                             f"{self.time}")
+        left = math.inf if events is None else int(events)
+        wall0, cpu0 = _time.perf_counter(), _time.process_time()
+        try:
+            status = self._drive(t_end, left, progress)
+        finally:
+            self.wall_s += _time.perf_counter() - wall0
+            self.cpu_s += _time.process_time() - cpu0
+            self._observe()
+        self.status = status
+        return status
+
+    def _next_system_time(self, t_end):
+        """The next system time after :attr:`time` and what happens there (as
+        :meth:`hsim.Simulation._next_system_event`: checkpoints fall on frames, and a kick a
+        hair (1e-9 of a step) from another system time happens there)."""
+        times = {"end": t_end}
+        if self.observe_every is not None:
+            times["observe"] = (self._n_obs + 1) * self.observe_every
+        out = self.scene.output
+        if self._writer is not None:
+            times["frame"] = (self.frame + 1) * out.every
+            k = max(1, round(out.checkpoint_every / out.every))
+            times["checkpoint"] = (self.frame // k + 1) * k * out.every
+        if self.gravity is not None:
+            g = self.gravity
+            tol = 1e-9 * g.step
+            for name, v in list(times.items()):
+                if abs(g.next_kick - v) <= tol:
+                    g.next_kick = v
+            times["kick"] = g.next_kick
+        t = min(times.values())
+        return t, {k for k, v in times.items() if v == t}
+
+    def _drive(self, t_end, left, progress):
+        a = self.a
+        names = ("X", "Xu", "V", "q", "L", "I", "m", "rho", "tloc", "alive", "start", "cnt",
+                 "ver", "pool_off", "pool_rad", "pool_sph", "owner", "ev_t", "ev_code",
+                 "ev_pver", "ev_ma", "ev_mb", "heap", "hkey", "hpos", "box", "params",
+                 "iparams", "counters", "accum", "lcorr", "report", "cand_j", "cand_tb",
+                 "cand_d")
+        args = self._args(*names)
+        if self.gravity is not None and not self.gravity.open:
+            self._open_step()
+        while True:
+            t_sys, kinds = self._next_system_time(t_end)
+            before = int(a["counters"][E.C_CONTACTS])
+            budget = int(min(CHUNK, left))
+            st = E.run(*args, t_sys, budget)
+            left -= int(a["counters"][E.C_CONTACTS]) - before
+            if progress is not None:
+                progress(self)
+            if st == E.TOO_BIG:
+                return self._too_big()
+            if st == E.NARROW_STALLED:
+                t = float(a["report"][0])
+                self._sync(t)
+                self.status = "stalled"
+                raise SimulationError(
+                    f"contact search stalled at t = {t:.17g}: {MAX_ITER} conservative-advancement "
+                    f"steps between bodies {int(a['report'][1])} and {int(a['report'][2])} "
+                    "without deciding")
+            if st == E.INVALID:
+                raise SimulationError(f"non-finite event time after "
+                                      f"{int(a['counters'][E.C_EVENTS])} events")
+            if st == E.BUDGET:
+                if left <= 0:
+                    self._sync(self._last_event_time())
+                    return "max_events"
+                continue
+            if t_sys == math.inf:  # nothing can ever happen again
+                self._sync(self._last_event_time())
+                return "free_flight"
+            self._sync(t_sys)
+            kick = "kick" in kinds
+            if kick:
+                self._close_step()
+            if "observe" in kinds:
+                self._n_obs += 1
+                self._observe()
+            if "frame" in kinds or "checkpoint" in kinds:
+                self.frame += 1 if "frame" in kinds else 0
+                self._write_frame()
+            if "checkpoint" in kinds:
+                self._writer.write_checkpoint(self.checkpoint())
+            if kick and "end" not in kinds:
+                self._open_step()
+            if "end" in kinds:
+                return "completed"
+
+    # -- gravity -----------------------------------------------------------------------------
+    def _body_forces(self, pos):
+        """``(F, τ)`` per body slot from the member accelerations at ``pos`` ``(N, 3)``."""
+        acc = np.zeros((self.n, 3))
+        acc[:, :self.dim] = self.gravity.accelerations(pos[:, :self.dim], self.sphere_mass)
+        F = np.zeros((self.n, 3))
+        T = np.zeros((self.n, 3))
+        a = self.a
+        E.body_forces(pos, acc, self.sphere_mass, a["X"], a["alive"], a["start"], a["cnt"],
+                      a["pool_sph"], F, T)
+        return F, T
+
+    def _kick(self, F, T, h):
+        """``V_b += F_b/m_b · h``, ``L_b += τ_b · h`` for every live body."""
+        a = self.a
+        live = a["alive"] != 0
+        a["V"][live] += F[live] / a["m"][live, None] * h
+        a["L"][live] += T[live] * h
+
+    def _open_step(self):
+        """Half-kick with the forces at the current positions (bodies synchronised), choose
+        the step, schedule its closing kick and re-predict every event."""
+        g = self.gravity
+        pos, _ = self._members()
+        F, T = g.cached if g.cached is not None else self._body_forces(pos)
+        g.cached = None
+        g.step = g.choose_step(pos[:, :self.dim], self.sphere_mass)
+        self._kick(F, T, 0.5 * g.step)
+        g.next_kick = self.time + g.step
+        g.open = True
+        self._predict_all(self.time)
+
+    def _close_step(self):
+        """The closing half-kick of the open step (forces kept for the next opening; the
+        events are re-predicted when the next step opens)."""
+        g = self.gravity
+        pos, _ = self._members()
+        F, T = self._body_forces(pos)
+        g.cached = (F, T)
+        self._kick(F, T, 0.5 * g.step)
+        g.open = False
+        g.kicks += 1
+
+    def _last_event_time(self):
+        a = self.a
+        return max(self.time, float(a["tloc"][a["alive"] != 0].max()))
+
+    def _sync(self, t):
+        E.sync_all(t, *self._args("X", "Xu", "V", "q", "L", "I", "tloc", "alive", "box",
+                                  "params", "iparams"))
+        self.time = t
+
+    def _too_big(self):
+        a = self.a
+        t, i, j, rho, nn = (float(x) for x in a["report"])
+        self._sync(t)
+        self.status = "too_big"
+        box = a["box"][:self.dim]
+        raise SimulationError(
+            f"at t = {t:.17g} bodies {int(i)} and {int(j)} would stick into an aggregate of "
+            f"{int(nn)} spheres with bounding radius {rho:.6g}, too big for the periodic box "
+            f"{box.tolist()}: every side must exceed 4 x the largest bounding radius + "
+            f"{self.margin:.6g} = {4 * rho + self.margin:.6g} (minimum images). Use a bigger "
+            "box (fewer spheres per volume) or an earlier run.until.")
+
+    # -- output ------------------------------------------------------------------------------
+    def attach_output(self, path=None, resume=False):
+        """Open the scene's H5MD trajectory (or ``path``), write the current frame and a
+        checkpoint; then frames every ``output.every`` and checkpoints every
+        ``output.checkpoint_every`` (on frames), as :meth:`hsim.Simulation.attach_output`.
+
+        Besides sphere positions and velocities every frame holds per-sphere ``body`` (id),
+        ``body_position`` (its body's centre of mass), ``orientation`` (its body's quaternion,
+        body → world) and ``spin`` (its body's ``ω``), and the observables of
+        :data:`OBSERVABLES` (with gravity also :data:`GRAVITY_OBSERVABLES`).
+
+        ``resume=True`` continues a file this run was restored from
+        (``AggregateSimulation.from_checkpoint(path)``): the frames after its last checkpoint
+        are dropped and written again, identically.
+        """
+        from hsim.io.h5md import H5MDWriter
+        out = self.scene.output
+        if out is None:
+            raise ValueError("output: the scene has no output section (give path and every)")
+        box = None if self.bc != PERIODIC else self.a["box"][:self.dim].copy()
+        self._writer = H5MDWriter(
+            path or out.path, scene_yaml=self.scene.to_yaml(), dimension=self.dim,
+            box_kind=self.scene.box.kind, box_size=box, mass=self.sphere_mass,
+            radius=self.sphere_radius, ids=np.arange(self.n),
+            observables={k: (self.dim,) if k == "momentum" else () for k in self._observables()},
+            per_frame={"body": (), "body_position": (3,), "orientation": (4,), "spin": (3,)},
+            checkpoint_template=self.checkpoint(), resume=resume)
+        if not resume:
+            self._write_frame()
+            self._writer.write_checkpoint(self.checkpoint())
+
+    def _observables(self):
+        return OBSERVABLES + (GRAVITY_OBSERVABLES if self.gravity is not None else ())
+
+    def _write_frame(self):
+        d = self.diagnostics(overlap=False)
+        obs = {k: d[k] for k in self._observables()}
+        a = self.a
+        owner = a["owner"]
+        spins = np.zeros((self.n, 3))
+        for b in np.flatnonzero(a["alive"]):
+            spins[owner == b] = _spin(a["q"][b], a["L"][b], a["I"][b])
+        pos, vel = self._members()
+        self._writer.write_frame(
+            self.frame, self.time, pos[:, :self.dim], vel[:, :self.dim], obs,
+            per_frame={"body": owner, "body_position": a["X"][owner],
+                       "orientation": a["q"][owner], "spin": spins})
+
+    # -- checkpoints -------------------------------------------------------------------------
+    def checkpoint(self):
+        """The full state as a checkpoint dict (:mod:`hsim.io.checkpoint`), taken at a system
+        time (after the sync) so that :meth:`from_checkpoint` continues bit for bit.
+
+        ``position``/``velocity`` are the member spheres'; ``per_particle`` holds every engine
+        array ``agg_<name>`` of :data:`BODY_ARRAYS` (one row per body slot) and
+        :data:`POOL_ARRAYS` (``2N`` rows as ``(N, 2, ...)``); ``counters`` the engine counters,
+        ``iparam_<k>`` and ``observations``; ``accumulators`` the dissipated energy, the image
+        bookkeeping ``lcorr_<k>``, ``param_<k>``, ``box_<k>``, the initial invariants and their
+        scales, ``observe_every`` (NaN for none), the times and the leapfrog's
+        :data:`GRAVITY_STATE` (zeros without gravity, so every file has one schema).
+        """
+        a = self.a
+        n = self.n
+        pos, vel = self._members()
+        pp = {f"agg_{k}": a[k].copy() for k in BODY_ARRAYS}
+        for k in POOL_ARRAYS:
+            pp[f"agg_{k}"] = a[k].reshape((n, 2) + a[k].shape[1:]).copy()
+        counters = {name: int(a["counters"][k]) for k, name in enumerate(E.COUNTER_NAMES)}
+        counters.update({f"iparam_{k}": int(v) for k, v in enumerate(a["iparams"])})
+        counters["observations"] = int(self._n_obs)
+        acc = {"energy_dissipated": float(a["accum"][E.A_DISSIPATED])}
+        acc.update({f"param_{k}": float(v) for k, v in enumerate(a["params"])})
+        acc.update({f"lcorr_{k}": float(v) for k, v in enumerate(a["lcorr"])})
+        acc.update({f"box_{k}": float(v) for k, v in enumerate(a["box"])})
+        acc["energy_initial"] = float(self.energy_initial)
+        acc.update({f"momentum_initial_{k}": float(v)
+                    for k, v in enumerate(self.momentum_initial)})
+        acc.update({f"angular_momentum_initial_{k}": float(v)
+                    for k, v in enumerate(self.angular_momentum_initial)})
+        acc["momentum_scale"] = float(self._p_scale)
+        acc["angular_momentum_scale"] = float(self._l_scale)
+        acc["observe_every"] = math.nan if self.observe_every is None else float(
+            self.observe_every)
+        acc["wall_s"], acc["cpu_s"] = float(self.wall_s), float(self.cpu_s)
+        acc.update(self.gravity.state() if self.gravity is not None
+                   else dict.fromkeys(GRAVITY_STATE, 0.0))
+        return {
+            "time": float(self.time), "step": int(self.frame),
+            "position": pos[:, :self.dim].copy(), "velocity": vel[:, :self.dim].copy(),
+            "radius": self.sphere_radius.copy(), "mass": self.sphere_mass.copy(),
+            "scene_yaml": self.scene.to_yaml(), "counters": counters, "accumulators": acc,
+            "per_particle": pp,
+        }
+
+    def save_checkpoint(self, path):
+        """Write a standalone checkpoint file (atomically: a crash never leaves a torn file)."""
+        from hsim.io.checkpoint import save_checkpoint
+        save_checkpoint(path, self.checkpoint())
+
+    def close(self):
+        """Flush and close the trajectory file, if any."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+    # -- summary -----------------------------------------------------------------------------
+    def summary(self):
+        """The run summary: the keys of :meth:`hsim.Simulation.summary` that apply, plus
+        ``n_bodies``, ``largest_cluster``, ``cluster_sizes`` ({size: count}), ``merges``,
+        ``bounces``, ``angular_momentum_error`` and ``energy_error`` (:meth:`diagnostics`;
+        ``energy_final`` is the total energy, with gravity's potential terms)."""
+        d = self.diagnostics()
+        coll = d["contacts"]
+        e0 = self.energy_initial
+        e1 = d["total_energy"]
+        nb = d["n_bodies"]
+        alive = self.a["alive"] != 0
+        mv2 = float(np.sum(self.a["m"][alive] * np.sum(self.a["V"][alive] ** 2, axis=1)))
+        return {
+            "status": self.status, "time": self.time, "events": d["events"],
+            "collisions": coll, "wall_s": self.wall_s, "cpu_s": self.cpu_s,
+            "collisions_per_s": coll / self.cpu_s if self.cpu_s > 0 else 0.0,
+            "energy_initial": e0, "energy_final": e1,
+            "energy_dissipated": d["energy_dissipated"],
+            "relative_energy_change": (e1 - e0) / abs(e0) if e0 else 0.0,
+            "energy_error": d["energy_error"], "potential_energy": d.get("potential_energy"),
+            "momentum_drift": d["momentum_drift"], "max_overlap": d["max_overlap"],
+            "n_particles": self.n, "engine": self.engine_name, "wall_events": 0,
+            "refreshes": d["refreshes"],
+            "temperature": mv2 / (nb * self.dim) if nb else 0.0,  # per body
+            "collision_rate": 2.0 * coll / (self.n * self.time) if self.time > 0 else 0.0,
+            "pressure": None, "compressibility": None, "collapse": None,
+            "n_bodies": nb, "largest_cluster": d["largest_cluster"],
+            "cluster_sizes": self.cluster_sizes(), "merges": d["merges"],
+            "bounces": d["bounces"], "angular_momentum_error": d["angular_momentum_error"],
+        }
+
+
+class _BodyLeapfrog:
+    """The leapfrog bookkeeping of an aggregate run with gravity (as
+    :class:`hsim.leapfrog.Leapfrog`, whose kicks act on spheres): the step, whether it is
+    open, the next kick, the count of closed steps, and the forces of the last closing kick
+    (reused by the next opening at the same positions). The kicks themselves are
+    :meth:`AggregateSimulation._open_step` and ``_close_step``."""
+
+    def __init__(self, cfg):
+        # only scenes with gravity import (and compile) the tree
+        from hsim import gravity
+        self._kernels = gravity
+        self.G = float(cfg.G)
+        self.method = cfg.method
+        self.theta = float(cfg.theta)
+        self.fixed_dt = float(cfg.dt) if isinstance(cfg.dt, float) else None
+        self.eta = None if self.fixed_dt is not None else float(cfg.dt.eta)
+        self.step = 0.0
+        self.next_kick = 0.0
+        self.open = False
+        self.kicks = 0
+        self.cached = None
+
+    def accelerations(self, pos, mass):
+        """Member accelerations ``(N, d)`` (:func:`hsim.gravity.accelerations`)."""
+        return self._kernels.accelerations(pos, mass, G=self.G, method=self.method,
+                                           theta=self.theta)
+
+    def potential_energy(self, pos, mass):
+        """``−G Σ_{k<l} m_k m_l / r_kl`` over all member pairs (same method as the kicks)."""
+        return float(self._kernels.potential_energy(pos, mass, G=self.G, method=self.method,
+                                                    theta=self.theta))
+
+    def choose_step(self, pos, mass):
+        """The fixed ``dt``, or ``η / √(G ρ_max)`` of the member spheres."""
+        if self.fixed_dt is not None:
+            return self.fixed_dt
+        return self.eta * float(self._kernels.dynamical_time(pos, mass, G=self.G))
+
+    def state(self):
+        """The leapfrog's part of a checkpoint (:data:`GRAVITY_STATE`)."""
+        return {"gravity_step": float(self.step), "gravity_next_kick": float(self.next_kick),
+                "gravity_open": float(self.open), "gravity_kicks": float(self.kicks)}
+
+    def restore(self, acc):
+        """Continue from a checkpoint's accumulators."""
+        self.step = acc["gravity_step"]
+        self.next_kick = acc["gravity_next_kick"]
+        self.open = bool(acc["gravity_open"])
+        self.kicks = int(acc["gravity_kicks"])
+
+
+def _spin(q, L, I):
+    from .rigid import spin_of
+    w = np.empty(3)
+    spin_of(q, L, I, w)
+    return w
+
+
+def _frozen(a):
+    a = np.asarray(a).view()
+    a.flags.writeable = False
+    return a
+
+
+def aggregate_info(path):
+    """Aggregate statistics of an H5MD trajectory written by :class:`AggregateSimulation`:
+    ``frames``, ``n_spheres``, ``time`` (first, last), ``n_bodies`` per frame, ``largest_cluster``
+    and ``mean_cluster_size`` (N/n_bodies) per frame, and ``cluster_sizes`` ({size: count}) of
+    the last frame. Raises ``ValueError`` if the file has no per-frame ``body`` element."""
+    from hsim.io.checkpoint import open_for_read
+    with open_for_read(path) as f:
+        traj = f["particles/trajectory"]
+        if "body" not in traj:
+            raise ValueError(f"{path}: no particles/trajectory/body (not an aggregate run)")
+        nf = min(len(traj["position/time"]), len(traj["body/value"]))
+        times = traj["position/time"][:nf]
+        body = traj["body/value"][:nf]
+    n_bodies, largest, mean = [], [], []
+    for row in body:
+        _, counts = np.unique(row, return_counts=True)
+        n_bodies.append(len(counts))
+        largest.append(int(counts.max()))
+        mean.append(float(body.shape[1] / len(counts)))
+    last = {}
+    if nf:
+        _, counts = np.unique(body[-1], return_counts=True)
+        sizes, k = np.unique(counts, return_counts=True)
+        last = {int(s): int(c) for s, c in zip(sizes, k)}
+    return {"frames": int(nf), "n_spheres": int(body.shape[1]) if nf else 0,
+            "time": [float(times[0]), float(times[-1])] if nf else [],
+            "n_bodies": n_bodies, "largest_cluster": largest, "mean_cluster_size": mean,
+            "cluster_sizes": last}
