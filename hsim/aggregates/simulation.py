@@ -46,6 +46,7 @@ import yaml
 
 from hsim.boundary import KINDS, PERIODIC
 from hsim.errors import SceneError, SimulationError
+from hsim.leapfrog import KickClock
 from hsim.scene import Scene, build_particles, load_scene
 
 from . import engine as E
@@ -778,55 +779,15 @@ class AggregateSimulation:
         }
 
 
-class _BodyLeapfrog:
-    """The leapfrog bookkeeping of an aggregate run with gravity (as
-    :class:`hsim.leapfrog.Leapfrog`, whose kicks act on spheres): the step, whether it is
-    open, the next kick, the count of closed steps, and the forces of the last closing kick
-    (reused by the next opening at the same positions). The kicks themselves are
-    :meth:`AggregateSimulation._open_step` and ``_close_step``."""
+class _BodyLeapfrog(KickClock):
+    """The leapfrog bookkeeping of an aggregate run with gravity
+    (:class:`hsim.leapfrog.KickClock`) plus the forces of the last closing kick (reused by the
+    next opening at the same positions). The kicks themselves are :meth:`AggregateSimulation._open_step` and
+    ``_close_step``, which act on bodies."""
 
     def __init__(self, cfg):
-        # only scenes with gravity import (and compile) the tree
-        from hsim import gravity
-        self._kernels = gravity
-        self.G = float(cfg.G)
-        self.method = cfg.method
-        self.theta = float(cfg.theta)
-        self.fixed_dt = float(cfg.dt) if isinstance(cfg.dt, float) else None
-        self.eta = None if self.fixed_dt is not None else float(cfg.dt.eta)
-        self.step = 0.0
-        self.next_kick = 0.0
-        self.open = False
-        self.kicks = 0
+        super().__init__(cfg)
         self.cached = None
-
-    def accelerations(self, pos, mass):
-        """Member accelerations ``(N, d)`` (:func:`hsim.gravity.accelerations`)."""
-        return self._kernels.accelerations(pos, mass, G=self.G, method=self.method,
-                                           theta=self.theta)
-
-    def potential_energy(self, pos, mass):
-        """``−G Σ_{k<l} m_k m_l / r_kl`` over all member pairs (same method as the kicks)."""
-        return float(self._kernels.potential_energy(pos, mass, G=self.G, method=self.method,
-                                                    theta=self.theta))
-
-    def choose_step(self, pos, mass):
-        """The fixed ``dt``, or ``η / √(G ρ_max)`` of the member spheres."""
-        if self.fixed_dt is not None:
-            return self.fixed_dt
-        return self.eta * float(self._kernels.dynamical_time(pos, mass, G=self.G))
-
-    def state(self):
-        """The leapfrog's part of a checkpoint (:data:`GRAVITY_STATE`)."""
-        return {"gravity_step": float(self.step), "gravity_next_kick": float(self.next_kick),
-                "gravity_open": float(self.open), "gravity_kicks": float(self.kicks)}
-
-    def restore(self, acc):
-        """Continue from a checkpoint's accumulators."""
-        self.step = acc["gravity_step"]
-        self.next_kick = acc["gravity_next_kick"]
-        self.open = bool(acc["gravity_open"])
-        self.kicks = int(acc["gravity_kicks"])
 
 
 def _spin(q, L, I):
