@@ -21,7 +21,7 @@ run: $(STAMP)
 	$(BIN)/hsim run $(SCENE) --out $(OUT) --summary-json summary.json --plot energy.png
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -x -p no:cacheprovider -n 2 --dist loadfile
+	$(BIN)/python -m pytest -q -x -p no:cacheprovider -n 2 --dist loadfile --durations=15
 
 bench: $(STAMP)
 	$(BIN)/python scripts/bench_edmd.py --quick

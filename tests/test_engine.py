@@ -81,6 +81,22 @@ def test_grazing_incidence(offset):
     assert kinetic_energy(s) == pytest.approx(0.5, rel=1e-15)
 
 
+def test_neighbour_lists_grown_in_place_keep_every_row():
+    rng = np.random.default_rng(5)
+    x = (np.stack(np.meshgrid(*[np.arange(8)] * 3, indexing="ij"), -1).reshape(-1, 3) + 0.5) * 1.2
+    s = System.from_particles(3, "periodic", [9.6] * 3, x, rng.normal(size=x.shape),
+                              np.full(len(x), 0.5), np.ones(len(x)))
+    eng = FastEngine(s, Elastic())
+    rows = [eng.nl[i, :eng.nn[i]].copy() for i in range(s.n)]
+    old = eng.cap
+    assert sum(len(r) for r in rows) > 0
+    for _ in range(2):
+        eng._grow()
+    assert eng.nl.shape == (s.n, eng.cap) and eng.cap > old
+    for i, row in enumerate(rows):
+        assert np.array_equal(eng.nl[i, :eng.nn[i]], row), i
+
+
 def test_big_sphere_grows_neighbour_lists_and_matches_reference():
     # One R = 4 disk among R = 0.5 disks: its neighbour list outgrows the initial capacity.
     rng = np.random.default_rng(2)

@@ -194,3 +194,16 @@ def commit_refresh(i, count, p, anchor, dim, gi, gf, bc, head, nxt, prv, cellof,
         nl[j, nn[j]] = i
         nn[j] += 1
     nn[i] = count
+
+
+@njit(cache=True)
+def spread_rows(flat, n, old, cap, nn):
+    """Move neighbour-list row ``i`` from ``flat[i·old:]`` to ``flat[i·cap:]`` (``cap > old``), in
+    place: the rows go last first, so that none is overwritten before it moves. Only the ``nn[i]``
+    listed entries of each row are moved (the rest of a row is never read)."""
+    for i in range(n - 1, 0, -1):
+        src = i * old
+        dst = i * cap
+        for q in range(nn[i] - 1, -1, -1):
+            flat[dst + q] = flat[src + q]
+

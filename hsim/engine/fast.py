@@ -86,7 +86,9 @@ class FastEngine(Engine):
         self._grid()
         while True:
             self.nl = None  # free the old lists first: two at once would set the peak memory
-            self.nl = np.zeros((s.n, self.cap), np.int32)
+            self._nl_flat = None
+            self._nl_flat = np.zeros(s.n * self.cap, np.int32)
+            self.nl = self._nl_flat.reshape(s.n, self.cap)
             need = cells.build_all(s.anchor, s.rad, s.skin, s.L, s.dim, s.bc, self.gi, self.gf,
                                    self.head, self.nxt, self.prv, self.cellof, self.nl, self.nn)
             if need <= self.cap:
@@ -105,10 +107,19 @@ class FastEngine(Engine):
         queue.build(self.heap, self.hkey, self.hpos, self.ev_t)
 
     def _grow(self):
-        self.cap = int(self.cap * 1.5) + 4
-        nl = np.zeros((self.s.n, self.cap), np.int32)
-        nl[:, :self.nl.shape[1]] = self.nl
-        self.nl = nl
+        """Widen every neighbour-list row in place, at the peak memory of the wider lists alone.
+
+        ``ndarray.resize`` reallocates the flat buffer (glibc's ``realloc`` of a large block
+        remaps its pages instead of copying them), then the rows are moved apart in place. A
+        grown copy beside the old lists would hold both at once and set the run's peak RSS.
+        """
+        n, old = self.s.n, self.cap
+        self.cap = int(old * 1.5) + 4
+        flat = self._nl_flat
+        self.nl = None  # the only other reference: resize must not leave a view dangling
+        flat.resize(n * self.cap, refcheck=False)
+        cells.spread_rows(flat, n, old, self.cap, self.nn)
+        self.nl = flat.reshape(n, self.cap)
         self.scratch = np.zeros(self.cap, np.int32)
 
     # -- dynamics --------------------------------------------------------------------------
