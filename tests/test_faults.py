@@ -40,7 +40,8 @@ SCENE = {
     "run": {"until": 24.0},
     "output": {"path": "unused.h5", "every": 0.125, "checkpoint_every": 1.0},
 }
-ATTEMPTS = 4
+ATTEMPTS = 4  # kills that land in a run (with frames written) wanted, in at most
+MAX_ATTEMPTS = 10  # attempts (a run may also finish before its kill, or die in its start-up)
 CHILD = [sys.executable, "-c", "import sys; from hsim.cli import main; sys.exit(main())"]
 
 
@@ -135,17 +136,25 @@ def test_hsim_run_killed_at_random_moments_resumes_to_the_uninterrupted_state(re
     startup, wall = child_timing(reference, tmp_path)
     killed_with_frames = 0
     history = []
-    for attempt in range(ATTEMPTS):
+    for attempt in range(MAX_ATTEMPTS):
+        if killed_with_frames >= ATTEMPTS:
+            break
         resume = path.exists() and _has_checkpoint(path)
         args = (["run", "--resume", str(path)] if resume else
                 ["run", str(reference["scene"]), "--out", str(path)]) + ["--no-progress"]
         # kills land in the start-up (interpreter, hsim, the cached loop) too, but mostly in
-        # the run: start-up and run are measured on this machine, at its present load
-        delay = rng.uniform(0.5 * startup, startup + 0.9 * wall)
+        # the run: start-up and run are measured on this machine, at its present load, and a
+        # resumed run has only the part after its checkpoint left
+        left = 1.0 - load_checkpoint(path)["time"] / SCENE["run"]["until"] if resume else 1.0
+        delay = rng.uniform(0.5 * startup, startup + 0.9 * wall * max(left, 0.05))
         code, err = spawn_and_kill(args, delay, tmp_path)
         history.append((attempt, "resume" if resume else "fresh", round(delay, 2), code))
-        if code == 0:
-            continue  # finished before the kill (a fast machine): the final check covers it
+        if code == 0:  # finished before the kill: it is the uninterrupted run; start afresh
+            done = read_trajectory(path)
+            for key in ("time", "step", "position", "velocity"):
+                assert np.array_equal(done[key], reference["trajectory"][key]), (key, history)
+            path.unlink()
+            continue
         assert code == -signal.SIGKILL, (history, err)
         if not path.exists():
             continue  # killed before the file was created
