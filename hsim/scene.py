@@ -575,8 +575,13 @@ class Collapse(_Section):
 
 
 def collapse_by_default(collisions: Any) -> bool:
-    """Detection is on by default for every model that can lose energy (all but e = 1)."""
-    if isinstance(collisions, Elastic):
+    """Detection is on by default for every model that can lose energy (all but e = 1).
+
+    Not for merging spheres: a pair approaching slower than its escape speed merges (with
+    ``merge: always`` every pair does), so the bounces of a collapse, whose speeds go to zero,
+    cannot happen.
+    """
+    if isinstance(collisions, (Elastic, Merge)):
         return False
     return getattr(collisions, "e", None) != 1
 

@@ -60,6 +60,13 @@ def test_an_off_centre_pair_merges_into_the_analytic_sphere(engine):
         0.5 * mu * 1.25 ** 2 - 0.5 * inertia * float(sim.system.spin[0] @ sim.system.spin[0]))
 
 
+def test_merging_scenes_compile_no_collapse_detection():
+    # slow approaches merge, so the bounces of an inelastic collapse cannot happen
+    sim = hsim.Simulation(scene([[0, 0, 0], [3, 0, 0]], [[1, 0, 0], [0, 0, 0]], e=0.5))
+    assert sim.scene.collapse.detect is False and sim.collapse is None
+    assert sim.system.cstate.shape[0] == 0
+
+
 def test_merging_happens_below_the_mutual_escape_speed_only():
     # v_esc = sqrt(2 G (m1 + m2)/(R1 + R2)) = 2 for G = 1, masses 0.5 and radii 0.25; the spheres
     # start 1e-9 apart and the opening half-kick (dt = 1e-6) adds 2e-6 to their approach speed
