@@ -581,8 +581,8 @@ def collapse_by_default(collisions: Any) -> bool:
     ``merge: always`` every pair does), so the bounces of a collapse, whose speeds go to zero,
     cannot happen.
     """
-    if isinstance(collisions, (Elastic, Merge)):
-        return False
+    if isinstance(collisions, (Elastic, Merge, Stick, AggregateBounce)):
+        return False  # (the body engine of aggregates has no collapse rule)
     return getattr(collisions, "e", None) != 1
 
 
@@ -1290,12 +1290,25 @@ def _describe_collisions(collisions: Elastic | Restitution | Rough | UserCollisi
         return f"rough e={_describe_e(collisions.e)} {tangential}"
     if isinstance(collisions, UserCollision):
         return f"user {collisions.kernel} params={collisions.params}"
+    if isinstance(collisions, Merge):
+        when = "at every contact" if collisions.merge == "always" else "below the escape speed"
+        return f"merge {when}, else restitution e={_describe_e(collisions.e)}"
+    if isinstance(collisions, Stick):
+        if collisions.stick_below is None:
+            return "stick at first contact into rigid aggregates (body engine)"
+        return (f"stick below {collisions.stick_below:g}, else bounce with e={collisions.e:g} "
+                "(rigid aggregates, body engine)")
+    if isinstance(collisions, AggregateBounce):
+        rough = "" if collisions.e_t is None else f" e_t={collisions.e_t:g}"
+        return f"aggregate_bounce e={collisions.e:g}{rough} (rigid bodies, body engine)"
     return "elastic"
 
 
 def _describe_spin(collisions: Elastic | Restitution | Rough | UserCollision) -> str:
-    if isinstance(collisions, Rough):
+    if isinstance(collisions, (Rough, Merge)):
         return f"on (N x 3 angular velocities, I = {collisions.inertia_factor:g} m R²)"
+    if isinstance(collisions, (Stick, AggregateBounce)):
+        return "on (per body: orientation, angular momentum, inertia tensor)"
     return "off (no spin arrays)"
 
 

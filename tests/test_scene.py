@@ -366,6 +366,12 @@ def test_active_components():
     assert cooling["boundary"].startswith("periodic") and cooling["output"].startswith("out.h5")
     walls = active_components(load_scene(THREE, ["box={kind: walls, size: [10.0], e: 0.8}"]))
     assert walls["walls"] == "on (e=0.8)"
+    gas = active_components(load_scene(CONFIGS / "aggregation_gas.yaml"))
+    assert gas["collisions"].startswith("stick at first contact")
+    assert gas["spin"].startswith("on (per body") and gas["collapse"].startswith("off")
+    merging = active_components(load_scene(THREE, ["collisions={model: merge, merge: always}"]))
+    assert merging["collisions"].startswith("merge at every contact")
+    assert merging["spin"].startswith("on (N x 3") and merging["collapse"].startswith("off")
 
 
 # --- the overlap kernel against brute force ------------------------------------------------
