@@ -1,5 +1,6 @@
 """Cluster growth in a sticking gas (issue 7 item 3): configs/aggregation_gas.yaml in the event
-engine itself (hsim.aggregates.simulation.AggregateSimulation, through the public API).
+engine itself, through the public API (``hsim.Simulation`` runs stick scenes on the body engine,
+:class:`hsim.aggregates.simulation.AggregateSimulation`).
 
 Monomers in a periodic box stick at first contact into rigid aggregates that spin torque-free
 and go on aggregating (ballistic cluster–cluster aggregation in a gas). The script records the
@@ -25,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hsim.aggregates.simulation import AggregateSimulation
+import hsim
 from hsim.scene import load_scene
 
 CONFIG = Path(__file__).resolve().parent.parent / "configs" / "aggregation_gas.yaml"
@@ -39,7 +40,7 @@ def run_one(config, seed, until):
         over.append(f"run.until={until}")
     scene = load_scene(config, over)
     t_end = scene.run.until
-    sim = AggregateSimulation(scene, observe_every=t_end / N_SAMPLES)
+    sim = hsim.Simulation(scene, observe_every=t_end / N_SAMPLES)
     t0 = time.perf_counter()
     sim.run(until=t_end)
     wall = time.perf_counter() - t0
