@@ -61,10 +61,15 @@ class Simulation:
             if loaded.collisions.model in AGGREGATE_MODELS:
                 from .aggregates.simulation import AggregateSimulation
                 return AggregateSimulation(loaded, **kwargs)
+            sim = super().__new__(cls)
+            sim._loaded = loaded  # validated once: __init__ takes it instead of loading again
+            return sim
         return super().__new__(cls)
 
     def __init__(self, scene, *, engine=None, resolver=None, log_capacity=0, _checkpoint=None):
-        self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
+        loaded = self.__dict__.pop("_loaded", None)
+        self.scene = loaded if loaded is not None else (
+            scene if isinstance(scene, Scene) else load_scene(scene))
         self.resolver = resolver or make_resolver(self._collisions_config())
         self.log_capacity = log_capacity
         self.system = self._system(_checkpoint)

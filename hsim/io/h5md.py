@@ -216,34 +216,11 @@ class H5MDWriter:
         return _pad(np.where(extent > 0, extent, 1.0), 1.0)
 
     def _checked_per_frame(self, values: Mapping[str, Any]) -> dict[str, np.ndarray]:
-        shapes = dict(self._layout.per_frame)
-        if set(values) != set(shapes):
-            raise ValueError(f"per-frame elements {sorted(values)} do not match the declared "
-                             f"{sorted(shapes)}")
-        checked = {}
-        for name, value in values.items():
-            dtype = np.int64 if name in INTEGER_ELEMENTS else np.float64
-            value = np.asarray(value, dtype=dtype)
-            if value.shape != (self._layout.n, *shapes[name]):
-                raise ValueError(f"per-frame {name!r} has shape {value.shape}, declared "
-                                 f"{(self._layout.n, *shapes[name])}")
-            checked[name] = value
-        return checked
+        return _checked(values, dict(self._layout.per_frame), "per-frame element",
+                        (self._layout.n,))
 
     def _checked_observables(self, observables: Mapping[str, Any]) -> dict[str, np.ndarray]:
-        shapes = dict(self._layout.observables)
-        if set(observables) != set(shapes):
-            raise ValueError(f"observables {sorted(observables)} do not match the declared "
-                             f"{sorted(shapes)}")
-        checked = {}
-        for name, value in observables.items():
-            value = np.asarray(value, dtype=np.float64)
-            if value.shape != shapes[name]:
-                raise ValueError(f"observable {name!r} has shape {value.shape}, declared "
-                                 f"{shapes[name]} (declare vectors with a mapping, e.g. "
-                                 f"observables={{{name!r}: {value.shape}}})")
-            checked[name] = value
-        return checked
+        return _checked(observables, dict(self._layout.observables), "observable", ())
 
 
 # ---------------------------------------------------------------------------------------------
@@ -399,6 +376,25 @@ def _particle_arrays(mass, radius, ids, n: int) -> dict[str, np.ndarray]:
         if values.shape != (n,):
             raise ValueError(f"{name} has shape {values.shape}, expected ({n},)")
     return arrays
+
+
+def _checked(values: Mapping[str, Any], shapes: dict, what: str,
+             rows: tuple[int, ...]) -> dict[str, np.ndarray]:
+    """``values`` as arrays of the declared names and shapes (``rows`` + shape), or ValueError."""
+    if set(values) != set(shapes):
+        raise ValueError(f"{what}s {sorted(values)} do not match the declared {sorted(shapes)}")
+    checked = {}
+    for name, value in values.items():
+        value = np.asarray(value, dtype=np.int64 if name in INTEGER_ELEMENTS and rows
+                           else np.float64)
+        expected = (*rows, *shapes[name])
+        if value.shape != expected:
+            hint = "" if rows else (f" (declare vectors with a mapping, e.g. "
+                                    f"observables={{{name!r}: {value.shape}}})")
+            raise ValueError(f"{what} {name!r} has shape {value.shape}, declared "
+                             f"{expected}{hint}")
+        checked[name] = value
+    return checked
 
 
 def _default_author() -> str:
