@@ -30,12 +30,8 @@ def contact_dt(r2, b, v2, s2):
 
 
 @njit(cache=True, inline="always")
-def pair_time(i, j, pos, vel, tloc, rad, L, dim, bc):
-    """Absolute (origin-relative) contact time of spheres ``i`` and ``j``, or ``inf``.
-
-    Both are advanced to ``t0 = max(t_i, t_j)`` and the minimum image at ``t0`` is used; the
-    caller guarantees (by refresh events) that no other image can be reached first.
-    """
+def _relative(i, j, pos, vel, tloc, L, dim, bc):
+    """``(t0, r², r·v, v²)`` of ``j`` relative to ``i`` at ``t0 = max(t_i, t_j)``, minimum image."""
     t0 = max(tloc[i], tloc[j])
     dti = t0 - tloc[i]
     dtj = t0 - tloc[j]
@@ -48,11 +44,46 @@ def pair_time(i, j, pos, vel, tloc, rad, L, dim, bc):
         r2 += dx * dx
         b += dx * dv
         v2 += dv * dv
+    return t0, r2, b, v2
+
+
+@njit(cache=True, inline="always")
+def pair_time(i, j, pos, vel, tloc, rad, L, dim, bc):
+    """Absolute (origin-relative) contact time of spheres ``i`` and ``j``, or ``inf``.
+
+    Both are advanced to ``t0 = max(t_i, t_j)`` and the minimum image at ``t0`` is used; the
+    caller guarantees (by refresh events) that no other image can be reached first.
+    """
+    t0, r2, b, v2 = _relative(i, j, pos, vel, tloc, L, dim, bc)
     s = rad[i] + rad[j]
     dt = contact_dt(r2, b, v2, s * s)
     if dt == np.inf and v2 < TINY_V2 and b <= 0.0:  # speeds whose squares underflow: rescale
-        dt = _scaled_contact_dt(i, j, pos, vel, dti, dtj, s, L, dim, bc)
+        dt = _scaled_contact_dt(i, j, pos, vel, t0 - tloc[i], t0 - tloc[j], s, L, dim, bc)
     return t0 + dt
+
+
+@njit(cache=True, inline="always")
+def pair_time_before(i, j, best, pos, vel, tloc, rad, L, dim, bc):
+    """:func:`pair_time` bit for bit, or ``inf`` when that time is certainly later than ``best``.
+
+    The root is skipped (Smallenburg 2022) when even the lower bound ``dt ≥ c/(−2b)`` (the
+    denominator ``−b + √(b² − v²c)`` is at most ``−2b``) lies beyond ``best``. The bound is
+    widened by a relative 1e-10 and by 1e-15 |best|, more than the rounding of both sides
+    and of ``t0 + dt``, so a time that would have tied with or beaten ``best`` is never skipped.
+    """
+    t0, r2, b, v2 = _relative(i, j, pos, vel, tloc, L, dim, bc)
+    s = rad[i] + rad[j]
+    if v2 < TINY_V2:  # as in pair_time (not inlined twice: it would double the compile time)
+        dt = contact_dt(r2, b, v2, s * s)
+        if dt == np.inf and b <= 0.0:
+            dt = _scaled_contact_dt(i, j, pos, vel, t0 - tloc[i], t0 - tloc[j], s, L, dim, bc)
+        return t0 + dt
+    if b >= 0.0:
+        return np.inf
+    c = r2 - s * s
+    if c > -2.0 * b * ((best - t0) * (1.0 + 1e-10) + abs(best) * 1e-15 + 1e-300):
+        return np.inf
+    return t0 + contact_dt(r2, b, v2, s * s)
 
 
 TINY_V2 = 1e-280  # below this |v|², b² and v² c lose digits or underflow to zero

@@ -14,7 +14,7 @@ import pytest
 import hsim
 from hsim import boundary
 from hsim.boundary import OPEN, PERIODIC, WALLS
-from hsim.predict import contact_dt, pair_time
+from hsim.predict import contact_dt, pair_time, pair_time_before
 
 INF = math.inf
 
@@ -158,6 +158,61 @@ def test_pair_time_uses_the_sum_of_unequal_radii():
     # s = 0.25 + 1.0; gap 3 - 1.25 = 1.75 closed at speed 0.5
     t = open_pair_time([0.0], [3.0], [0.0], [-0.5], r1=0.25, r2=1.0)
     assert t == pytest.approx(3.5, rel=1e-15)
+
+
+@pytest.mark.parametrize("bc", [OPEN, PERIODIC])
+def test_bounded_pair_time_is_pair_time_or_certainly_later(bc):
+    """``pair_time_before`` skips the root only for times beyond ``best``, never for a tie.
+
+    Bounds are drawn at, and a few ulp either side of, each pair's true time, and at far
+    earlier and later values; local times are large so that ``t0 + dt`` rounds.
+    """
+    rng = np.random.default_rng(11)
+    L = np.full(3, 6.0)
+    skipped = kept = 0
+    for _ in range(3000):
+        pos = rng.uniform(0, 6.0, (2, 3))
+        vel = rng.normal(size=(2, 3)) * 10.0 ** rng.uniform(-6, 3)
+        vel[1] += (pos[0] - pos[1]) * rng.uniform(0, 2) * np.abs(vel).max()  # mostly closing
+        tloc = rng.uniform(0, 1e6, 2) * (rng.random() < 0.5)
+        rad = rng.uniform(0.2, 1.0, 2)
+        if rng.random() < 0.3:  # head on, nearly touching: the bound c/(−2b) is nearly exact
+            rad[:] = 0.5
+            gap = 10.0 ** rng.uniform(-16, -4)
+            pos[1] = pos[0] + (1.0 + gap) * np.array([1.0, 0.0, 0.0])
+            vel[1] = vel[0] - rng.uniform(0.1, 10.0) * np.array([1.0, 0.0, 0.0])
+            tloc[1] = tloc[0]
+        t = pair_time(0, 1, pos, vel, tloc, rad, L, 3, bc)
+        ref = t if t < INF else max(tloc) + rng.exponential()
+        for best in (ref, np.nextafter(ref, INF), np.nextafter(ref, -INF), ref * (1 + 1e-13),
+                     ref * (1 - 1e-13), ref * 0.5, ref * 2.0 + 1.0, 0.0, INF):
+            tb = pair_time_before(0, 1, best, pos, vel, tloc, rad, L, 3, bc)
+            if tb == INF and t < INF:
+                assert t > best  # skipped: it could neither beat nor tie with best
+                skipped += 1
+            else:
+                assert tb == t  # bit for bit
+                kept += t < INF
+    assert skipped > 500 and kept > 1000, (skipped, kept)  # both branches were exercised
+
+
+@pytest.mark.parametrize("bc", [OPEN, PERIODIC])
+def test_pair_time_is_the_same_bit_for_bit_asked_either_way_round(bc):
+    """Swapping ``i`` and ``j`` negates ``dx`` and ``dv`` exactly, so a particle may ask its
+    neighbours in any order and still get the reference engine's ``(lower, higher)`` times."""
+    rng = np.random.default_rng(12)
+    L = np.full(3, 5.0)
+    touching = 0
+    for _ in range(2000):
+        pos = rng.uniform(0, 5.0, (2, 3))
+        vel = rng.normal(size=(2, 3)) * 10.0 ** rng.uniform(-150, 2)  # some underflow in v²
+        tloc = rng.uniform(0, 100.0, 2)
+        rad = rng.uniform(0.1, 1.0, 2)
+        t01 = pair_time(0, 1, pos, vel, tloc, rad, L, 3, bc)
+        t10 = pair_time(1, 0, pos, vel, tloc, rad, L, 3, bc)
+        assert t01 == t10
+        touching += t01 < INF
+    assert touching > 100  # 111 of the 2000 pairs touch in the open box
 
 
 # --- numerical stability near contact --------------------------------------------------------

@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit
 
 from ..boundary import PERIODIC, min_image
+from . import links
 
 
 @njit(cache=True, inline="always")
@@ -23,7 +24,8 @@ def cell_coord(x, k, gi, gf, bc):
     nc = gi[k]
     c = int(np.floor((x - gf[k]) / gf[3 + k]))
     if bc == PERIODIC:
-        c %= nc
+        if c < 0 or c >= nc:  # an integer modulo costs tens of cycles; it is rarely needed
+            c %= nc
     elif c < 0:
         c = 0
     elif c >= nc:
@@ -43,26 +45,14 @@ def cell_of_point(p, dim, gi, gf, bc):
 @njit(cache=True, inline="always")
 def grid_insert(i, c, head, nxt, prv, cellof):
     """Push particle ``i`` onto the doubly linked list of cell ``c``."""
-    h = head[c]
-    nxt[i] = h
-    prv[i] = -1
-    if h >= 0:
-        prv[h] = i
-    head[c] = i
+    links.push(i, c, head, nxt, prv)
     cellof[i] = c
 
 
 @njit(cache=True, inline="always")
 def grid_remove(i, head, nxt, prv, cellof):
     """Unlink particle ``i`` from its cell."""
-    a = prv[i]
-    b = nxt[i]
-    if a >= 0:
-        nxt[a] = b
-    else:
-        head[cellof[i]] = b
-    if b >= 0:
-        prv[b] = a
+    links.unlink(i, cellof[i], head, nxt, prv)
 
 
 @njit(cache=True, inline="always")
@@ -73,6 +63,17 @@ def _span(c, r, nc, bc):
             return 0, nc - 1
         return c - r, c + r
     return max(c - r, 0), min(c + r, nc - 1)
+
+
+@njit(cache=True, inline="always")
+def _wrap_cell(c, nc, bc):
+    """Periodic cell coordinate ``c ∈ [−nc, 2nc)`` folded into ``[0, nc)`` without a division."""
+    if bc == PERIODIC:
+        if c < 0:
+            return c + nc
+        if c >= nc:
+            return c - nc
+    return c
 
 
 @njit(cache=True, inline="always")
@@ -97,9 +98,11 @@ def collect(i, p, anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, out):
     cap = out.shape[0]
     count = 0
     for cz in range(loz, hiz + 1):
+        bz = _wrap_cell(cz, gi[2], bc) * gi[1]
         for cy in range(loy, hiy + 1):
+            by = (bz + _wrap_cell(cy, gi[1], bc)) * gi[0]
             for cx in range(lox, hix + 1):
-                c = ((cz % gi[2]) * gi[1] + (cy % gi[1])) * gi[0] + (cx % gi[0])
+                c = by + _wrap_cell(cx, gi[0], bc)
                 j = head[c]
                 while j >= 0:
                     if j != i:
@@ -178,21 +181,31 @@ def plan_refresh(i, p, anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, nl, nn,
 
 @njit(cache=True, inline="always")
 def commit_refresh(i, count, p, anchor, dim, gi, gf, bc, head, nxt, prv, cellof, nl, nn,
-                   scratch):
-    """Re-anchor ``i`` at ``p``, move it to its new cell and install the planned list."""
+                   scratch, stamp, tag):
+    """Re-anchor ``i`` at ``p``, move it to its new cell and install the planned list.
+
+    Old neighbours carry ``stamp == tag`` (from :func:`plan_refresh`). Most stay neighbours, and
+    their lists already hold ``i``: only those that leave lose it, and only new ones gain it.
+    """
     for k in range(dim):
         anchor[i, k] = p[k]
     c = cell_of_point(p, dim, gi, gf, bc)
     if c != cellof[i]:
         grid_remove(i, head, nxt, prv, cellof)
         grid_insert(i, c, head, nxt, prv, cellof)
-    for q in range(nn[i]):
-        _drop(nl[i, q], i, nl, nn)
     for q in range(count):
         j = scratch[q]
-        nl[i, q] = j
-        nl[j, nn[j]] = i
-        nn[j] += 1
+        if stamp[j] == tag:
+            stamp[j] = -tag  # kept
+        else:
+            nl[j, nn[j]] = i
+            nn[j] += 1
+    for q in range(nn[i]):
+        j = nl[i, q]
+        if stamp[j] == tag:  # left the shell
+            _drop(j, i, nl, nn)
+    for q in range(count):
+        nl[i, q] = scratch[q]
     nn[i] = count
 
 

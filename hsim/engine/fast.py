@@ -8,7 +8,7 @@ import numpy as np
 
 from ..boundary import PERIODIC, WALLS
 from ..resolvers import USER
-from . import cells, queue
+from . import calendar, cells
 from .base import Engine
 from .events import COLLISIONS, GROW, REACHED
 from ..diagnostics import max_overlap_pairs
@@ -40,6 +40,11 @@ class FastEngine(Engine):
         self.heap = np.zeros(n, np.int32)
         self.hkey = np.zeros(n)
         self.hpos = np.zeros(n, np.int32)
+        self.bnext = np.zeros(n, np.int32)
+        self.bprev = np.zeros(n, np.int32)
+        self.bhead = np.zeros(calendar.n_buckets(n) + 1, np.int32)
+        self.qi = np.zeros(7, np.int64)
+        self.qf = np.zeros(2)
         self.nn = np.zeros(n, np.int32)
         self.nxt = np.zeros(n, np.int32)
         self.prv = np.zeros(n, np.int32)
@@ -97,14 +102,18 @@ class FastEngine(Engine):
         self.scratch = np.zeros(self.cap, np.int32)
         predict_all(s.pos, s.vel, s.tloc, s.rad, s.L, s.anchor, s.skin, self.ev_t, self.ev_code,
                     self.ev_pver, self.ver, self.nl, self.nn, s.dim, s.bc)
-        queue.build(self.heap, self.hkey, self.hpos, self.ev_t)
+        self._file_events()
 
     def repredict(self):
         """Predictions and heap afresh, on the current cells and neighbour lists (after a kick)."""
         s = self.s
         predict_all(s.pos, s.vel, s.tloc, s.rad, s.L, s.anchor, s.skin, self.ev_t, self.ev_code,
                     self.ev_pver, self.ver, self.nl, self.nn, s.dim, s.bc)
-        queue.build(self.heap, self.hkey, self.hpos, self.ev_t)
+        self._file_events()
+
+    def _file_events(self):
+        calendar.build(self.ev_t, self.heap, self.hkey, self.hpos, self.bnext, self.bprev,
+                       self.bhead, self.qi, self.qf)
 
     def _grow(self):
         """Widen every neighbour-list row in place, at the peak memory of the wider lists alone.
@@ -132,7 +141,8 @@ class FastEngine(Engine):
             status = self._run(
                 s.pos, s.vel, s.tloc, s.rad, s.mass, s.spin, self.resolver.params, s.L,
                 s.e_wall, s.anchor, s.skin, self.ev_t, self.ev_code, self.ev_pver, self.ver,
-                s.ncoll, self.heap, self.hkey, self.hpos, self.nl, self.nn, self.scratch, self.stamp,
+                s.ncoll, self.heap, self.hkey, self.hpos, self.bnext, self.bprev, self.bhead,
+                self.qi, self.qf, self.nl, self.nn, self.scratch, self.stamp,
                 self.tag, self.gi, self.gf, self.head, self.nxt, self.prv, self.cellof,
                 s.cstate, s.cint, self._cparams, self._tc_params, self._creport, s.counters, s.accum, self.log_i, self.log_j, self.log_t, self.work, self.origin,
                 float(t_end), int(budget))

@@ -3,14 +3,15 @@
 :func:`make_loop` returns one ``@njit(cache=True)`` closure per (dimension, boundary, resolver,
 collapse mode); those are frozen as compile-time constants, so an open elastic 3D scene contains
 no image, wall, collapse or user-kernel code at all. One event per particle (its earliest
-collision, wall contact or refresh), invalidated lazily by per-particle version counters, in an
-indexed heap (:mod:`hsim.engine.queue`); prediction looks only at neighbour lists
+collision, wall contact or refresh), invalidated lazily by per-particle version counters, in a
+calendar queue (:mod:`hsim.engine.calendar`); prediction looks only at neighbour lists
 (:mod:`hsim.engine.cells`).
 
 Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)::
 
     pos, vel, tloc, rad, mass, spin, params, L, e_wall, anchor, skin      system
-    ev_t, ev_code, ev_pver, ver, ncoll, heap, hkey, hpos                  events and queue
+    ev_t, ev_code, ev_pver, ver, ncoll                                    events
+    heap, hkey, hpos, bnext, bprev, bhead, qi, qf                         queue (calendar)
     nl, nn, scratch, stamp, tag, gi, gf, head, nxt, prv, cellof           neighbour search
     cstate, cint, cparams, tc_params, creport                             collapse (hsim.engine.collapse)
     counters, accum, log_i, log_j, log_t, work (2, d), origin, t_end, budget   bookkeeping
@@ -25,9 +26,9 @@ from numba import njit
 
 from .. import boundary
 from ..boundary import WALLS
-from ..predict import pair_time, refresh_time
+from ..predict import pair_time_before, refresh_time
 from ..resolvers import MERGE, USER, builtin_kernel, merges
-from . import cells, collapse, queue
+from . import calendar, cells, collapse
 from .events import (BUDGET, COLLAPSED, COLLISIONS, DISSIPATED, EVENTS, GROW, INVALID, MERGED,
                      REACHED, REFRESHES, STALE, VIRIAL, WALL_EVENTS, advance, contact_normal,
                      normal_speed)
@@ -57,8 +58,8 @@ def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver
             code = n + w
     for q in range(nn[i]):
         j = nl[i, q]
-        # (lower, higher) as in the reference; min/max, not a branch that mispredicts half the time
-        t = pair_time(min(i, j), max(i, j), pos, vel, tloc, rad, L, dim, bc)
+        # the same bits as the reference's (lower, higher): the pair time is symmetric
+        t = pair_time_before(i, j, best, pos, vel, tloc, rad, L, dim, bc)
         if t < best or (t == best and j < code):
             best = t
             code = j
@@ -89,7 +90,7 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
     # inlined kernels touch in atomic reference counting, which cost more than the physics.
     @njit(cache=True, _nrt=False)
     def run(pos, vel, tloc, rad, mass, spin, params, L, e_wall, anchor, skin,
-            ev_t, ev_code, ev_pver, ver, ncoll, heap, hkey, hpos,
+            ev_t, ev_code, ev_pver, ver, ncoll, heap, hkey, hpos, bnext, bprev, bhead, qi, qf,
             nl, nn, scratch, stamp, tag, gi, gf, head, nxt, prv, cellof,
             cstate, cint, cparams, tc_params, creport,
             counters, accum, log_i, log_j, log_t, work, origin, t_end, budget):
@@ -99,7 +100,9 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
         done = 0
         collapsed = False
         while done < budget:
-            i = heap[0]
+            i = calendar.top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
+            if i < 0:
+                return REACHED
             t = hkey[0]
             if t != t:
                 return INVALID
@@ -154,7 +157,7 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
                             collapsed = True
                     predict(j, t, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver,
                             ver, nl, nn, DIM, BC)
-                    queue.update(j, ev_t[j], heap, hkey, hpos)
+                    calendar.update(j, ev_t[j], heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
             elif HAS_WALLS and code < n + 2 * DIM:
                 advance(i, t, pos, vel, tloc, L, DIM, BC)
                 if MODE != 0:
@@ -174,13 +177,13 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
                     return GROW
                 advance(i, t, pos, vel, tloc, L, DIM, BC)
                 cells.commit_refresh(i, count, p, anchor, DIM, gi, gf, BC, head, nxt, prv,
-                                     cellof, nl, nn, scratch)
+                                     cellof, nl, nn, scratch, stamp, tag[0])
                 ver[i] += 1
                 counters[REFRESHES] += 1
             done += 1
             predict(i, t, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver,
                     nl, nn, DIM, BC)
-            queue.update(i, ev_t[i], heap, hkey, hpos)
+            calendar.update(i, ev_t[i], heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
             if collapsed:
                 return COLLAPSED
         return BUDGET

@@ -9,7 +9,8 @@ from numba import njit
 
 
 @njit(cache=True, inline="always")
-def _less(ka, a, kb, b):
+def less(ka, a, kb, b):
+    """``(ka, a) < (kb, b)``: the earlier time first, ties to the lower particle index."""
     return ka < kb or (ka == kb and a < b)
 
 
@@ -22,7 +23,7 @@ def sift_up(k, heap, hkey, hpos):
         parent = (k - 1) >> 1
         p = heap[parent]
         kp = hkey[parent]
-        if not _less(ki, i, kp, p):
+        if not less(ki, i, kp, p):
             break
         heap[k] = p
         hkey[k] = kp
@@ -34,18 +35,18 @@ def sift_up(k, heap, hkey, hpos):
 
 
 @njit(cache=True, inline="always")
-def sift_down(k, heap, hkey, hpos):
-    """Move the entry at slot ``k`` towards the leaves until both children are larger."""
-    n = heap.shape[0]
+def sift_down(k, heap, hkey, hpos, n):
+    """Move the entry at slot ``k`` of the first ``n`` towards the leaves until both children
+    are larger."""
     i = heap[k]
     ki = hkey[k]
     while True:
         c = 2 * k + 1
         if c >= n:
             break
-        if c + 1 < n and _less(hkey[c + 1], heap[c + 1], hkey[c], heap[c]):
+        if c + 1 < n and less(hkey[c + 1], heap[c + 1], hkey[c], heap[c]):
             c += 1
-        if not _less(hkey[c], heap[c], ki, i):
+        if not less(hkey[c], heap[c], ki, i):
             break
         child = heap[c]
         heap[k] = child
@@ -62,10 +63,10 @@ def update(i, t, heap, hkey, hpos):
     """Give particle ``i`` the key ``t`` and restore heap order."""
     k = hpos[i]
     hkey[k] = t
-    if k > 0 and _less(t, i, hkey[(k - 1) >> 1], heap[(k - 1) >> 1]):
+    if k > 0 and less(t, i, hkey[(k - 1) >> 1], heap[(k - 1) >> 1]):
         sift_up(k, heap, hkey, hpos)
     else:
-        sift_down(k, heap, hkey, hpos)
+        sift_down(k, heap, hkey, hpos, heap.shape[0])
 
 
 @njit(cache=True)
@@ -77,4 +78,4 @@ def build(heap, hkey, hpos, key):
         hkey[i] = key[i]
         hpos[i] = i
     for k in range(n // 2 - 1, -1, -1):
-        sift_down(k, heap, hkey, hpos)
+        sift_down(k, heap, hkey, hpos, n)
