@@ -105,17 +105,18 @@ def collect(i, p, anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, out):
                 c = by + _wrap_cell(cx, gi[0], bc)
                 j = head[c]
                 while j >= 0:
+                    u = np.uint32(j)  # unsigned: no negative-index wraparound on each load
                     if j != i:
-                        lim = reach_i + rad[j] + skin[j]
+                        lim = reach_i + rad[u] + skin[u]
                         d2 = 0.0
                         for k in range(dim):
-                            d = min_image(anchor[j, k] - p[k], L[k], bc)
+                            d = min_image(anchor[u, k] - p[k], L[k], bc)
                             d2 += d * d
                         if d2 < lim * lim:
                             if count < cap:
                                 out[count] = j
                             count += 1
-                    j = nxt[j]
+                    j = nxt[u]
     return count
 
 

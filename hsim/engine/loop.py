@@ -22,6 +22,7 @@ needs more room; nothing of that event was applied), ``INVALID`` (a non-finite e
 ``COLLAPSED`` (the collision just applied completed a collapse burst; ``creport`` says where)
 or ``MERGED`` (the first event of the heap is a merging contact, left unapplied for the driver).
 """
+import numpy as np
 from numba import njit
 
 from .. import boundary
@@ -49,17 +50,18 @@ def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver
             dim, bc):
     """Set particle ``i``'s one event: its earliest collision, wall contact or refresh."""
     n = pos.shape[0]
-    best = refresh_time(i, pos, vel, tloc, anchor, skin, L, dim, bc)
+    ui = np.uint32(i)  # unsigned indices spare numba's negative-index wraparound (7 % here)
+    best = refresh_time(ui, pos, vel, tloc, anchor, skin, L, dim, bc)
     code = n + 2 * dim
     if bc == WALLS:
-        tw, w = boundary.wall_time(i, pos, vel, tloc, rad, L, dim)
+        tw, w = boundary.wall_time(ui, pos, vel, tloc, rad, L, dim)
         if tw < best:
             best = tw
             code = n + w
     for q in range(nn[i]):
         j = nl[i, q]
         # the same bits as the reference's (lower, higher): the pair time is symmetric
-        t = pair_time_before(i, j, best, pos, vel, tloc, rad, L, dim, bc)
+        t = pair_time_before(ui, np.uint32(j), best, pos, vel, tloc, rad, L, dim, bc)
         if t < best or (t == best and j < code):
             best = t
             code = j
