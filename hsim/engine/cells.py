@@ -1,7 +1,7 @@
 """Cell grid and symmetric neighbour lists, built around the particles' anchors.
 
 Particles ``i`` and ``j`` are neighbours iff their anchors are closer than
-``R_i + R_j + skin_i + skin_j``. Because a particle is refreshed (re-anchored, its list rebuilt)
+``reach_i + reach_j`` with ``reach = R + skin`` (stored beside the anchor). Because a particle is refreshed (re-anchored, its list rebuilt)
 before it strays ``skin_i`` from its anchor, two particles that are not neighbours cannot touch:
 this is what lets prediction look at neighbours only (Smallenburg 2022, arXiv:2201.01100). The
 lists are kept symmetric, so a refresh of ``i`` also edits the lists of its old and new neighbours.
@@ -86,12 +86,12 @@ def _axis_span(p, k, dim, reach_i, gi, gf, bc):
 
 
 @njit(cache=True, inline="always")
-def collect(i, p, anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, out):
+def collect(i, p, anchor, reach, L, dim, bc, gi, gf, head, nxt, out):
     """Write the neighbours of a particle ``i`` anchored at ``p`` into ``out``; returns their count.
 
     Counting goes on past ``len(out)``, so a caller can see how much room it needs.
     """
-    reach_i = rad[i] + skin[i]
+    reach_i = reach[i]
     lox, hix = _axis_span(p, 0, dim, reach_i, gi, gf, bc)
     loy, hiy = _axis_span(p, 1, dim, reach_i, gi, gf, bc)
     loz, hiz = _axis_span(p, 2, dim, reach_i, gi, gf, bc)
@@ -107,7 +107,7 @@ def collect(i, p, anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, out):
                 while j >= 0:
                     u = np.uint32(j)  # unsigned: no negative-index wraparound on each load
                     if j != i:
-                        lim = reach_i + rad[u] + skin[u]
+                        lim = reach_i + reach[u]
                         d2 = 0.0
                         for k in range(dim):
                             d = min_image(anchor[u, k] - p[k], L[k], bc)
@@ -121,7 +121,7 @@ def collect(i, p, anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, out):
 
 
 @njit(cache=True)
-def build_all(anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, prv, cellof, nl, nn):
+def build_all(anchor, reach, L, dim, bc, gi, gf, head, nxt, prv, cellof, nl, nn):
     """Bin every anchor and build all lists; returns the largest list length needed.
 
     If that exceeds ``nl.shape[1]`` the lists are incomplete and the caller must grow and retry.
@@ -135,7 +135,7 @@ def build_all(anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, prv, cellof, nl,
     need = 0
     nn[:] = 0
     for i in range(n):
-        count = collect(i, anchor[i], anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, buf)
+        count = collect(i, anchor[i], anchor, reach, L, dim, bc, gi, gf, head, nxt, buf)
         need = max(need, count)
         for m in range(min(count, cap)):
             j = buf[m]
@@ -160,7 +160,7 @@ def _drop(j, i, nl, nn):
 
 
 @njit(cache=True, inline="always")
-def plan_refresh(i, p, anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, nl, nn, scratch,
+def plan_refresh(i, p, anchor, reach, L, dim, bc, gi, gf, head, nxt, nl, nn, scratch,
                  stamp, tag):
     """Collect ``i``'s new neighbours (anchor ``p``) into ``scratch`` without changing anything.
 
@@ -168,7 +168,7 @@ def plan_refresh(i, p, anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, nl, nn,
     Old neighbours are stamped with ``tag`` so that only genuinely new ones need room.
     """
     cap = nl.shape[1]
-    count = collect(i, p, anchor, rad, skin, L, dim, bc, gi, gf, head, nxt, scratch)
+    count = collect(i, p, anchor, reach, L, dim, bc, gi, gf, head, nxt, scratch)
     if count > cap:
         return -count
     for q in range(nn[i]):

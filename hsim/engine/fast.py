@@ -63,7 +63,7 @@ class FastEngine(Engine):
     def _grid(self):
         """Cell grid over the anchors: edges ≥ the largest neighbour distance, ≲ 4 cells/particle."""
         s = self.s
-        reach = float((s.rad + s.skin).max()) if s.n else 1.0
+        reach = float(s.reach.max()) if s.n else 1.0
         cmin = 2.0 * reach
         gi = np.ones(3, np.int64)
         gf = np.zeros(7)
@@ -94,7 +94,7 @@ class FastEngine(Engine):
             self._nl_flat = None
             self._nl_flat = np.zeros(s.n * self.cap, np.int32)
             self.nl = self._nl_flat.reshape(s.n, self.cap)
-            need = cells.build_all(s.anchor, s.rad, s.skin, s.L, s.dim, s.bc, self.gi, self.gf,
+            need = cells.build_all(s.anchor, s.reach, s.L, s.dim, s.bc, self.gi, self.gf,
                                    self.head, self.nxt, self.prv, self.cellof, self.nl, self.nn)
             if need <= self.cap:
                 break
@@ -140,7 +140,7 @@ class FastEngine(Engine):
         while True:
             status = self._run(
                 s.pos, s.vel, s.tloc, s.rad, s.mass, s.spin, self.resolver.params, s.L,
-                s.e_wall, s.anchor, s.skin, self.ev_t, self.ev_code, self.ev_pver, self.ver,
+                s.e_wall, s.anchor, s.skin, s.reach, self.ev_t, self.ev_code, self.ev_pver, self.ver,
                 s.ncoll, self.heap, self.hkey, self.hpos, self.bnext, self.bprev, self.bhead,
                 self.qi, self.qf, self.nl, self.nn, self.scratch, self.stamp,
                 self.tag, self.gi, self.gf, self.head, self.nxt, self.prv, self.cellof,

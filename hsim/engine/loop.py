@@ -9,7 +9,7 @@ calendar queue (:mod:`hsim.engine.calendar`); prediction looks only at neighbour
 
 Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)::
 
-    pos, vel, tloc, rad, mass, spin, params, L, e_wall, anchor, skin      system
+    pos, vel, tloc, rad, mass, spin, params, L, e_wall, anchor, skin, reach   system
     ev_t, ev_code, ev_pver, ver, ncoll                                    events
     heap, hkey, hpos, bnext, bprev, bhead, qi, qf                         queue (calendar)
     nl, nn, scratch, stamp, tag, gi, gf, head, nxt, prv, cellof           neighbour search
@@ -91,7 +91,7 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
     # _nrt=False: the loop allocates nothing, and without it numba wraps every array that the
     # inlined kernels touch in atomic reference counting, which cost more than the physics.
     @njit(cache=True, _nrt=False)
-    def run(pos, vel, tloc, rad, mass, spin, params, L, e_wall, anchor, skin,
+    def run(pos, vel, tloc, rad, mass, spin, params, L, e_wall, anchor, skin, reach,
             ev_t, ev_code, ev_pver, ver, ncoll, heap, hkey, hpos, bnext, bprev, bhead, qi, qf,
             nl, nn, scratch, stamp, tag, gi, gf, head, nxt, prv, cellof,
             cstate, cint, cparams, tc_params, creport,
@@ -173,7 +173,7 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
                 for k in range(DIM):
                     p[k] = boundary.wrap(pos[i, k] + vel[i, k] * dt, L[k], BC)
                 tag[0] += 1
-                count = cells.plan_refresh(i, p, anchor, rad, skin, L, DIM, BC, gi, gf, head,
+                count = cells.plan_refresh(i, p, anchor, reach, L, DIM, BC, gi, gf, head,
                                            nxt, nl, nn, scratch, stamp, tag[0])
                 if count < 0:
                     return GROW
