@@ -73,7 +73,9 @@ def pair_time_before(i, j, best, pos, vel, tloc, rad, L, dim, bc):
     """
     t0, r2, b, v2 = _relative(i, j, pos, vel, tloc, L, dim, bc)
     s = rad[i] + rad[j]
-    if v2 < TINY_V2:  # as in pair_time (not inlined twice: it would double the compile time)
+    # pair_time's rescue, written out: calling pair_time doubled the compile time, and a shared
+    # helper cost 8 % in the event loop (one run, N = 10^4, eta = 0.5)
+    if v2 < TINY_V2:
         dt = contact_dt(r2, b, v2, s * s)
         if dt == np.inf and b <= 0.0:
             dt = _scaled_contact_dt(i, j, pos, vel, t0 - tloc[i], t0 - tloc[j], s, L, dim, bc)

@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from . import links
-from .queue import less, sift_down, sift_up
+from .queue import resift, sift_up
 
 HSIZE, CUR, NB, LISTED, REFILE, STEPS, CALLS = range(7)
 FILL = 8.0  # events per bucket near the front (bench_edmd, N = 1e4 and 1e5: 1-8 within 3 %)
@@ -63,11 +63,7 @@ def _heap_remove(k, heap, hkey, hpos, qi):
     heap[k] = last
     hkey[k] = hkey[m]
     hpos[last] = k
-    p = (k - 1) >> 1
-    if k > 0 and less(hkey[k], last, hkey[p], heap[p]):
-        sift_up(k, heap, hkey, hpos)
-    else:
-        sift_down(k, heap, hkey, hpos, m)
+    resift(k, heap, hkey, hpos, m)
 
 
 @njit(cache=True, inline="always")
@@ -106,11 +102,7 @@ def update(i, t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
     k = hpos[i]
     if k >= 0 and bucket(t, qf) <= qi[CUR]:
         hkey[k] = t
-        p = (k - 1) >> 1
-        if k > 0 and less(t, i, hkey[p], heap[p]):
-            sift_up(k, heap, hkey, hpos)
-        else:
-            sift_down(k, heap, hkey, hpos, qi[HSIZE])
+        resift(k, heap, hkey, hpos, qi[HSIZE])
         return
     remove(i, heap, hkey, hpos, bnext, bprev, bhead, qi)
     insert(i, t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)

@@ -59,14 +59,21 @@ def sift_down(k, heap, hkey, hpos, n):
 
 
 @njit(cache=True, inline="always")
+def resift(k, heap, hkey, hpos, n):
+    """Restore heap order among the first ``n`` slots after the entry at slot ``k`` changed."""
+    p = (k - 1) >> 1
+    if k > 0 and less(hkey[k], heap[k], hkey[p], heap[p]):
+        sift_up(k, heap, hkey, hpos)
+    else:
+        sift_down(k, heap, hkey, hpos, n)
+
+
+@njit(cache=True, inline="always")
 def update(i, t, heap, hkey, hpos):
     """Give particle ``i`` the key ``t`` and restore heap order."""
     k = hpos[i]
     hkey[k] = t
-    if k > 0 and less(t, i, hkey[(k - 1) >> 1], heap[(k - 1) >> 1]):
-        sift_up(k, heap, hkey, hpos)
-    else:
-        sift_down(k, heap, hkey, hpos, heap.shape[0])
+    resift(k, heap, hkey, hpos, heap.shape[0])
 
 
 @njit(cache=True)
