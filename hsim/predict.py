@@ -10,7 +10,7 @@ from numba import njit
 from .boundary import min_image
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def contact_dt(r2, b, v2, s2):
     """Stable time to contact of two spheres (Bannerman et al. 2014; REFERENCE.md §1).
 
@@ -116,7 +116,7 @@ def _scaled_contact_dt(i, j, pos, vel, dti, dtj, s, L, dim, bc):
     return contact_dt(r2, b, v2, s * s) / w
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def refresh_time(i, pos, vel, tloc, anchor, skin, L, dim, bc):
     """Time at which particle ``i`` is ``skin[i]`` away from its anchor (last refresh point).
 

@@ -14,8 +14,9 @@ outside the grid sits in an edge cell (clamping never separates two cells that w
 import numpy as np
 from numba import njit
 
-from ..boundary import PERIODIC, min_image
+from ..boundary import PERIODIC, min_image, wrap
 from . import links
+from .events import advance
 
 
 @njit(cache=True, inline="always")
@@ -208,6 +209,30 @@ def commit_refresh(i, count, p, anchor, dim, gi, gf, bc, head, nxt, prv, cellof,
     for q in range(count):
         nl[i, q] = scratch[q]
     nn[i] = count
+
+
+@njit(cache=True, _nrt=False)
+def refresh(i, t, pos, vel, tloc, L, anchor, reach, p, gi, gf, head, nxt, prv, cellof, nl, nn,
+            scratch, stamp, tag, dim, bc):
+    """Advance ``i`` to ``t``, re-anchor it there and rebuild its list; False if a list is full.
+
+    Nothing changes when it returns False (the caller grows the lists and retries). The event
+    loop calls this rather than inlining it: a refresh is dominated by its scan of 3^d cells,
+    so the call costs nothing measurable, and one compiled copy (``dim`` and ``bc`` at run
+    time) serves every loop variant, which inlined would each compile it again.
+    """
+    dt = t - tloc[i]
+    for k in range(dim):
+        p[k] = wrap(pos[i, k] + vel[i, k] * dt, L[k], bc)
+    tag[0] += 1
+    count = plan_refresh(i, p, anchor, reach, L, dim, bc, gi, gf, head, nxt, nl, nn, scratch,
+                         stamp, tag[0])
+    if count < 0:
+        return False
+    advance(i, t, pos, vel, tloc, L, dim, bc)
+    commit_refresh(i, count, p, anchor, dim, gi, gf, bc, head, nxt, prv, cellof, nl, nn, scratch,
+                   stamp, tag[0])
+    return True
 
 
 @njit(cache=True)

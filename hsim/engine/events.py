@@ -27,7 +27,7 @@ ACCUM_NAMES = ("energy_dissipated", "virial", "energy_merged")
 REACHED, BUDGET, GROW, INVALID, COLLAPSED, MERGED = range(6)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def advance(i, t, pos, vel, tloc, L, dim, bc):
     """Move particle ``i`` on its straight line to time ``t`` and make ``t`` its local time."""
     dt = t - tloc[i]
@@ -36,7 +36,7 @@ def advance(i, t, pos, vel, tloc, L, dim, bc):
     tloc[i] = t
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def contact_normal(i, j, pos, L, dim, bc, n):
     """Unit normal from ``i`` to ``j`` into ``n`` (both at the same local time); returns distance."""
     r2 = 0.0
@@ -50,7 +50,7 @@ def contact_normal(i, j, pos, L, dim, bc, n):
     return r
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def normal_speed(j, vel, n, dim):
     """``v_j · n``."""
     s = 0.0

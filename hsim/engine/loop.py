@@ -7,6 +7,12 @@ collision, wall contact or refresh), invalidated lazily by per-particle version 
 calendar queue (:mod:`hsim.engine.calendar`); prediction looks only at neighbour lists
 (:mod:`hsim.engine.cells`).
 
+Compile time: numba's IR inlining (``inline="always"``) re-types a callee at every call site of
+every variant, so only what is hot and per-scene is inlined (``predict``, the pair time, the
+resolver). Tiny helpers are plain ``@njit`` functions, which LLVM inlines after numba has typed
+them once per constant argument; the queue and a particle refresh are called (one copy for all
+variants). That cut a loop variant from ~19 s to ~6 s of compile, with no loss of speed.
+
 Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)::
 
     pos, vel, tloc, rad, mass, spin, params, L, e_wall, anchor, skin, reach   system
@@ -97,6 +103,8 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
             cstate, cint, cparams, tc_params, creport,
             counters, accum, log_i, log_j, log_t, work, origin, t_end, budget):
         n = pos.shape[0]
+        DIM_RT = np.int64(DIM)  # not literal: cells.refresh is compiled once for all scenes
+        BC_RT = np.int64(BC)
         nvec = work[0]
         p = work[1]
         done = 0
@@ -111,6 +119,7 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
             if not t < t_end:
                 return REACHED
             code = ev_code[i]
+            k = i
             if code < n:
                 j = code
                 if ver[j] != ev_pver[i]:
@@ -157,9 +166,7 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
                         if collapse.after_collision(a, b, t, un, scale, pos, rad, cstate, cint,
                                                     cparams, MODE, c + 1, creport, DIM):
                             collapsed = True
-                    predict(j, t, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver,
-                            ver, nl, nn, DIM, BC)
-                    calendar.update(j, ev_t[j], heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
+                    k = j
             elif HAS_WALLS and code < n + 2 * DIM:
                 advance(i, t, pos, vel, tloc, L, DIM, BC)
                 if MODE != 0:
@@ -169,23 +176,21 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
                 counters[WALL_EVENTS] += 1
                 counters[EVENTS] += 1
             else:
-                dt = t - tloc[i]
-                for k in range(DIM):
-                    p[k] = boundary.wrap(pos[i, k] + vel[i, k] * dt, L[k], BC)
-                tag[0] += 1
-                count = cells.plan_refresh(i, p, anchor, reach, L, DIM, BC, gi, gf, head,
-                                           nxt, nl, nn, scratch, stamp, tag[0])
-                if count < 0:
+                if not cells.refresh(i, t, pos, vel, tloc, L, anchor, reach, p, gi, gf, head, nxt,
+                                     prv, cellof, nl, nn, scratch, stamp, tag, DIM_RT, BC_RT):
                     return GROW
-                advance(i, t, pos, vel, tloc, L, DIM, BC)
-                cells.commit_refresh(i, count, p, anchor, DIM, gi, gf, BC, head, nxt, prv,
-                                     cellof, nl, nn, scratch, stamp, tag[0])
                 ver[i] += 1
                 counters[REFRESHES] += 1
             done += 1
-            predict(i, t, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver,
-                    nl, nn, DIM, BC)
-            calendar.update(i, ev_t[i], heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
+            # re-predict the partner (after a collision), then i: one inlined copy of predict
+            # serves both, as each copy costs seconds of compile time in every loop variant
+            while True:
+                predict(k, t, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver,
+                        nl, nn, DIM, BC)
+                calendar.update(k, ev_t[k], heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
+                if k == i:
+                    break
+                k = i
             if collapsed:
                 return COLLAPSED
         return BUDGET
