@@ -34,7 +34,9 @@ def max_overlap_pairs(p, rad, L, dim, bc, nl, nn):
 
 def kinetic_energy(system):
     """``Σ m v²/2`` (translational)."""
-    return float(0.5 * np.sum(system.mass[:, None] * system.vel ** 2))
+    e = np.square(system.vel)  # m (v²) in place: the bits of m * v**2, one temporary fewer
+    e *= system.mass[:, None]
+    return float(0.5 * np.sum(e))
 
 
 def moments_of_inertia(system, resolver):
@@ -77,12 +79,25 @@ def angular_momentum(system, p, inertia=None):
     """
     if inertia is not None:
         return angular_momentum(system, p) + spin_angular_momentum(system, inertia)
-    mv = system.mass[:, None] * system.vel
     if system.dim == 1:
         return 0.0
-    if system.dim == 2:
-        return float(np.sum(p[:, 0] * mv[:, 1] - p[:, 1] * mv[:, 0]))
-    return np.cross(p, mv).sum(axis=0)
+    l_orb = _orbital(p, system.vel, system.mass)
+    return float(l_orb[2]) if system.dim == 2 else l_orb
+
+
+@njit(cache=True)
+def _orbital(p, vel, mass):
+    """``Σ m x × v`` as a 3-vector (2D: only ``z``), in one pass without temporaries."""
+    out = np.zeros(3)
+    for i in range(p.shape[0]):
+        m = mass[i]
+        if p.shape[1] == 3:
+            out[0] += m * (p[i, 1] * vel[i, 2] - p[i, 2] * vel[i, 1])
+            out[1] += m * (p[i, 2] * vel[i, 0] - p[i, 0] * vel[i, 2])
+            out[2] += m * (p[i, 0] * vel[i, 1] - p[i, 1] * vel[i, 0])
+        else:
+            out[2] += m * (p[i, 0] * vel[i, 1] - p[i, 1] * vel[i, 0])
+    return out
 
 
 def snapshot(system, engine, t_rel):

@@ -115,6 +115,7 @@ def random_gas(
     rng = np.random.default_rng(seed)
     sites = _sites(lattice, box_kind == "periodic", radius)
     position = sites[np.sort(rng.choice(len(sites), size=n, replace=False))]
+    del sites  # up to ~2N sites: freed before the melt, whose engine sets the peak memory
     position = _jiggle(position, lattice, radius, box, box_kind, rng)
     velocity = _thermal(rng.standard_normal((n, dimension)), temperature, mass)
     if melt is not None:
@@ -355,6 +356,7 @@ def engine_melt(dimension: int, box_kind: str, collisions_per_particle: int) -> 
         while system.counters[COLLISIONS] < target:
             engine.run(np.inf, 10 * len(position))
         engine.sync(float(system.tloc.max()))
+        del engine  # free its queue and lists before the copies below (peak memory)
         position = system.pos.copy()
         if box_kind == "walls":  # a sphere resting on a wall may sit an ulp beyond it
             position = np.clip(position, radius[:, None], box_size - radius[:, None])

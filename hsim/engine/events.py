@@ -11,7 +11,7 @@ by the lower particle index, then the lower code.
 import numpy as np
 from numba import njit
 
-from ..boundary import min_image, wrap
+from ..boundary import PERIODIC, min_image, wrap
 
 # counters[...] slots
 EVENTS, COLLISIONS, WALL_EVENTS, REFRESHES, STALE, MERGES = range(6)
@@ -83,3 +83,19 @@ def rebase_all(t, pos, vel, tloc, L, dim, bc):
     for i in range(pos.shape[0]):
         advance(i, t, pos, vel, tloc, L, dim, bc)
         tloc[i] = 0.0
+
+
+@njit(cache=True)
+def positions_at(t, pos, vel, tloc, L, bc, out):
+    """``out = pos + vel (t − tloc)``, folded into ``[0, L)`` by ``x − L ⌊x/L⌋`` when periodic.
+
+    The same operations, in the same order, as the NumPy expression, so the same bits, but
+    without its temporaries: at N = 10^5 those set the peak memory of a run's diagnostics.
+    """
+    for i in range(pos.shape[0]):
+        dt = t - tloc[i]
+        for k in range(pos.shape[1]):
+            x = pos[i, k] + vel[i, k] * dt
+            if bc == PERIODIC:
+                x -= L[k] * np.floor(x / L[k])
+            out[i, k] = x

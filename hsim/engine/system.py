@@ -5,7 +5,7 @@ import numpy as np
 
 from ..boundary import KINDS, OPEN, PERIODIC
 from .collapse import new_state
-from .events import ACCUM_NAMES, COUNTER_NAMES
+from .events import ACCUM_NAMES, COUNTER_NAMES, positions_at
 
 SKIN = 0.5  # refresh when a particle has moved SKIN radii: neighbour shell 1.5 (R_i + R_j)
 DILUTE_SKIN = 0.8  # at packing fractions below 0.3 refreshes dominate; a wider shell pays (bench)
@@ -94,9 +94,8 @@ class System:
 
     def positions_at(self, t):
         """Positions of all particles at origin-relative time ``t`` (wrapped for periodic boxes)."""
-        p = self.pos + self.vel * (t - self.tloc)[:, None]
-        if self.bc == PERIODIC:
-            p -= self.L * np.floor(p / self.L)
+        p = np.empty((self.n, self.dim))
+        positions_at(float(t), self.pos, self.vel, self.tloc, self.L, self.bc, p)
         return p
 
 
