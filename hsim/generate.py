@@ -15,8 +15,7 @@ them Maxwellian velocities. The method, all vectorised numpy:
    ``L - R``. If ``a < 2R`` the packing fraction is too high for the lattice start and a
    :class:`~hsim.errors.SceneError` says how high it can go (e.g. about 0.68 for fcc and 0.87
    for triangular at N = 10^5, less for small N).
-3. **Vacancies.** N of the sites are drawn at random without replacement (kept in lattice
-   order, which keeps neighbours close in memory).
+3. **Vacancies.** N of the sites are drawn at random without replacement.
 4. **Jiggle.** Each centre moves by a random vector whose components are uniform in
    ``[-c, c]``, with ``c = 0.45 (a - 2R) / √d``: two neighbours close in by at most
    ``0.9 (a - 2R)``, so every gap stays >= 0. Walled centres that leave ``[R, L - R]`` are
@@ -44,8 +43,8 @@ import numpy as np
 
 from hsim.errors import SceneError
 
-__all__ = ["SPHERE_VOLUME", "cubic_box", "packing_fraction", "random_gas", "resolve_box",
-           "wrap_periodic"]
+__all__ = ["SPHERE_VOLUME", "cubic_box", "morton_order", "packing_fraction", "random_gas",
+           "resolve_box", "wrap_periodic"]
 
 SPHERE_VOLUME = {1: 2.0, 2: math.pi, 3: 4.0 * math.pi / 3.0}
 """Volume ``v_d`` of a sphere of unit radius in d dimensions (length, area, volume)."""
@@ -123,7 +122,26 @@ def random_gas(
                                   np.full(n, float(mass)), box.copy())
         position = np.ascontiguousarray(position, dtype=np.float64)
         velocity = _thermal(np.asarray(velocity, dtype=np.float64), temperature, mass)
-    return position, velocity, box
+    order = morton_order(position, box)
+    return position[order], velocity[order], box
+
+
+def morton_order(position: np.ndarray, box: np.ndarray, bits: int = 10) -> np.ndarray:
+    """Indices that sort points in ``[0, box)`` along a Morton (Z-order) curve.
+
+    Each coordinate is cut into ``2^bits`` bins and the bin numbers' bits are interleaved
+    (Morton 1966), so points close in space get close keys. Numbering a gas this way keeps a
+    particle's neighbours close in memory, which the event loop's cache likes (N = 10^5:
+    ``scripts/bench_edmd.py``). Ties keep their order (stable sort).
+    """
+    n, d = position.shape
+    scale = (1 << bits) / np.asarray(box, dtype=np.float64)
+    q = np.clip(np.floor(position * scale), 0, (1 << bits) - 1).astype(np.uint64)
+    key = np.zeros(n, np.uint64)
+    for b in range(bits):
+        for k in range(d):
+            key |= ((q[:, k] >> np.uint64(b)) & np.uint64(1)) << np.uint64(b * d + k)
+    return np.argsort(key, kind="stable")
 
 
 def _check_arguments(n, phi, temperature, radius, mass, dimension, box_kind) -> None:
@@ -372,8 +390,9 @@ def uniform_sphere(n: int, packing_fraction: float, temperature: float, radius: 
     ball with spacing ``a = (V_ball/n)^(1/d)`` (so that about ``n`` fit), the ``n`` nearest the
     centre are kept, and each is jiggled uniformly by up to ``(a − 2R)/2`` per axis, so no two
     spheres can overlap. Velocities: Maxwellian at ``temperature`` (0: a cold cloud) with zero
-    total momentum, as in :func:`random_gas`. This is the cold uniform cloud of the self-gravity
-    studies (REFERENCE.md §7).
+    total momentum, as in :func:`random_gas`, and the spheres are numbered along a Morton curve
+    (:func:`morton_order`). This is the cold uniform cloud of the self-gravity studies
+    (REFERENCE.md §7).
     """
     unit = {2: math.pi, 3: 4.0 * math.pi / 3.0}[dimension]
     ball = radius * (n / packing_fraction) ** (1.0 / dimension)
@@ -392,4 +411,6 @@ def uniform_sphere(n: int, packing_fraction: float, temperature: float, radius: 
     position = position + rng.uniform(-1.0, 1.0, position.shape) * (0.5 * a - radius) * (1 - 1e-9)
     velocity = _thermal(rng.standard_normal((n, dimension)), temperature, mass) \
         if n > 1 else np.zeros((n, dimension))
-    return np.ascontiguousarray(position), np.ascontiguousarray(velocity)
+    lo = position.min(axis=0) if n else np.zeros(dimension)
+    order = morton_order(position - lo, np.ptp(position, axis=0) * (1 + 1e-12) + a if n else a)
+    return np.ascontiguousarray(position[order]), np.ascontiguousarray(velocity[order])

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from hsim.errors import SceneError
-from hsim.generate import SPHERE_VOLUME, cubic_box, packing_fraction, random_gas
+from hsim.generate import (SPHERE_VOLUME, cubic_box, morton_order, packing_fraction, random_gas,
+                           uniform_sphere)
 from hsim.overlap import first_overlap
 
 R, M = 0.5, 1.0
@@ -158,6 +159,38 @@ def test_melt_hook_runs_before_the_final_rescale():
     assert calls == [((200, 2), (200,), (200,), (2,))]
     assert np.max(np.abs(total_momentum(velocity))) < 1e-12
     assert temperature(velocity) == pytest.approx(1.0, rel=1e-12)
+
+
+def test_morton_order_follows_the_z_curve():
+    # the four quadrants of a square in Z order: (lo, lo), (hi, lo), (lo, hi), (hi, hi)
+    p = np.array([[0.1, 0.1], [0.9, 0.9], [0.1, 0.9], [0.9, 0.1]])
+    assert morton_order(p, np.ones(2)).tolist() == [0, 3, 2, 1]
+    # in 3D the x bit is the lowest of each triple: octant (x, y, z) has key x + 2y + 4z
+    corners = np.array([[x, y, z] for z in (0.2, 0.7) for y in (0.2, 0.7) for x in (0.2, 0.7)])
+    rng = np.random.default_rng(3)
+    shuffled = rng.permutation(8)
+    assert morton_order(corners[shuffled], np.ones(3)).tolist() == np.argsort(shuffled).tolist()
+
+
+def neighbour_index_gaps(position, box, reach):
+    """|i − j| over all pairs closer than ``reach`` (minimum image)."""
+    dx = position[:, None, :] - position[None, :, :]
+    dx -= box * np.rint(dx / box)
+    i, j = np.nonzero(np.triu((dx * dx).sum(axis=-1) < reach * reach, 1))
+    return np.abs(i - j)
+
+
+@pytest.mark.parametrize("dimension", [2, 3])
+def test_generated_gases_number_neighbours_close_together(dimension):
+    """Morton numbering: spatial neighbours sit near each other in memory (a cache matter)."""
+    # N = 2000: lattice (row-major) numbering gives median gaps of 25 (2D) and 120 (3D), the
+    # onion order of a cloud 66 and 200, a random one ~600; Morton gives 2.5 and 14
+    n, limit = 2000, {2: 8, 3: 40}[dimension]
+    position, _, box = random_gas(n, 0.3, 1.0, R, M, dimension, "periodic", seed=2)
+    assert np.median(neighbour_index_gaps(position, box, 3 * R)) < limit
+    cloud, _ = uniform_sphere(n, 0.1, 1.0, R, M, dimension, seed=2)
+    far = np.full(dimension, 1e9)  # an open cloud: no images
+    assert np.median(neighbour_index_gaps(cloud, far, 5 * R)) < limit
 
 
 @pytest.mark.parametrize("argument, value, path", [
