@@ -86,7 +86,7 @@ def _axis_span(p, k, dim, reach_i, gi, gf, bc):
     return _span(cell_coord(p[k], k, gi, gf, bc), r, gi[k], bc)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def collect(i, p, anchor, reach, L, dim, bc, gi, gf, head, nxt, out):
     """Write the neighbours of a particle ``i`` anchored at ``p`` into ``out``; returns their count.
 
