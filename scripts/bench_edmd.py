@@ -5,7 +5,8 @@ in its own process, so that its peak RSS is its own. Per point it reports collis
 CPU-second after a burn-in of 2 collisions per particle, peak RSS, the measured collision rate
 over the Enskog–Carnahan–Starling value (REFERENCE.md §4), the identity
 ``Z − 1 = (ωσ/6)√(πm/T)`` between virial pressure and collision rate, and the number of
-overlapping pairs (gap below −1e-9 σ) at the end.
+overlapping pairs (gap below −1e-9 σ) at the end. The memory per particle is the difference of
+the median peak RSS of three runs each at N = 10^5 and 10^4 (η = 0.5).
 
     python scripts/bench_edmd.py --quick --json bench.json
 """
@@ -81,6 +82,13 @@ def count_overlaps(sim, tol=1e-9):
     return count
 
 
+def run_point(n, eta, per_particle):
+    """One benchmark point in a fresh process (so that its peak RSS is its own)."""
+    out = subprocess.run([sys.executable, __file__, "--point", str(n), str(eta),
+                          str(per_particle)], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="skip N = 10^6")
@@ -97,17 +105,21 @@ def main():
           f"{'(Z-1)/ident':>11} {'overlaps':>8} {'refresh/coll':>12}")
     for n in sizes:
         for eta in (0.2, 0.4, 0.5):
-            out = subprocess.run([sys.executable, __file__, "--point", str(n), str(eta),
-                                  str(per[n])], capture_output=True, text=True, check=True)
-            r = json.loads(out.stdout.strip().splitlines()[-1])
+            r = run_point(n, eta, per[n])
             rows.append(r)
             print(f"{n:>8} {eta:>5} {r['collisions_per_cpu_s']:>11.3g} {r['peak_rss_mb']:>7.0f} "
                   f"{r['rate_over_enskog']:>11.4f} {r['z_minus_1_over_identity']:>11.4f} "
                   f"{r['overlaps']:>8} {r['refresh_per_collision']:>12.2f}", flush=True)
     by = {(r["n"], r["packing_fraction"]): r for r in rows}
     if (10 ** 4, 0.5) in by and (10 ** 5, 0.5) in by:
-        mem = (by[(10 ** 5, 0.5)]["peak_rss_mb"] - by[(10 ** 4, 0.5)]["peak_rss_mb"]) * 2 ** 20
-        print(f"memory: {mem / 9e4:.0f} bytes per particle (peak RSS, N=1e5 minus N=1e4, η=0.5)")
+        # peak RSS moves by a few MB from process to process: the median of three runs each
+        rss = {n: sorted([by[(n, 0.5)]["peak_rss_mb"]]
+                         + [run_point(n, 0.5, per[n])["peak_rss_mb"] for _ in range(2)])
+               for n in (10 ** 4, 10 ** 5)}
+        per_particle = [(b - a) * 2 ** 20 / 9e4 for a, b in zip(rss[10 ** 4], rss[10 ** 5])]
+        mem = (rss[10 ** 5][1] - rss[10 ** 4][1]) * 2 ** 20 / 9e4
+        print(f"memory: {mem:.0f} bytes per particle (median peak RSS of 3 runs, N=1e5 minus "
+              f"N=1e4, η=0.5; sorted pairs give {min(per_particle):.0f}-{max(per_particle):.0f})")
     big = max(n for n in sizes)
     if (10 ** 3, 0.4) in by and (big, 0.4) in by:
         ratio = by[(10 ** 3, 0.4)]["collisions_per_cpu_s"] / by[(big, 0.4)]["collisions_per_cpu_s"]
