@@ -1,9 +1,10 @@
 """Cell grid and symmetric neighbour lists, built around the particles' anchors.
 
 Particles ``i`` and ``j`` are neighbours iff their anchors are closer than
-``reach_i + reach_j`` with ``reach = R + skin`` (stored beside the anchor). Because a particle is refreshed (re-anchored, its list rebuilt)
-before it strays ``skin_i`` from its anchor, two particles that are not neighbours cannot touch:
-this is what lets prediction look at neighbours only (Smallenburg 2022, arXiv:2201.01100). The
+``reach_i + reach_j`` with ``reach = R + skin`` (stored beside the anchor). Because a particle
+is refreshed (re-anchored, its list rebuilt) before it strays ``skin_i`` from its anchor, two
+particles that are not neighbours cannot touch: this is what lets prediction look at
+neighbours only (Smallenburg 2022, arXiv:2201.01100). The
 lists are kept symmetric, so a refresh of ``i`` also edits the lists of its old and new neighbours.
 
 Grid parameters: ``gi = [n_x, n_y, n_z]`` cells per axis (1 on unused axes) and

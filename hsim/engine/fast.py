@@ -140,11 +140,14 @@ class FastEngine(Engine):
         while True:
             status = self._run(
                 s.pos, s.vel, s.tloc, s.rad, s.mass, s.spin, self.resolver.params, s.L,
-                s.e_wall, s.anchor, s.skin, s.reach, self.ev_t, self.ev_code, self.ev_pver, self.ver,
-                s.ncoll, self.heap, self.hkey, self.hpos, self.bnext, self.bprev, self.bhead,
-                self.qi, self.qf, self.nl, self.nn, self.scratch, self.stamp,
-                self.tag, self.gi, self.gf, self.head, self.nxt, self.prv, self.cellof,
-                s.cstate, s.cint, self._cparams, self._tc_params, self._creport, s.counters, s.accum, self.log_i, self.log_j, self.log_t, self.work, self.origin,
+                s.e_wall, s.anchor, s.skin, s.reach,
+                self.ev_t, self.ev_code, self.ev_pver, self.ver, s.ncoll,
+                self.heap, self.hkey, self.hpos, self.bnext, self.bprev, self.bhead, self.qi,
+                self.qf,
+                self.nl, self.nn, self.scratch, self.stamp, self.tag, self.gi, self.gf,
+                self.head, self.nxt, self.prv, self.cellof,
+                s.cstate, s.cint, self._cparams, self._tc_params, self._creport,
+                s.counters, s.accum, self.log_i, self.log_j, self.log_t, self.work, self.origin,
                 float(t_end), int(budget))
             if status != GROW:
                 return status
