@@ -80,9 +80,10 @@ def pair_time_before(i, j, best, pos, vel, tloc, rad, L, dim, bc):
         if dt == np.inf and b <= 0.0:
             dt = _scaled_contact_dt(i, j, pos, vel, t0 - tloc[i], t0 - tloc[j], s, L, dim, bc)
         return t0 + dt
-    if b >= 0.0:
-        return np.inf
     c = r2 - s * s
+    # One test rejects receding pairs too: for b ≥ 0 the right side is ≤ 0 < c (apart from
+    # touching pairs and b = 0 with best = inf, which contact_dt sends to inf). A separate
+    # b ≥ 0 test is a coin-flip branch, mispredicted for half of all pairs.
     if c > -2.0 * b * ((best - t0) * (1.0 + 1e-10) + abs(best) * 1e-15 + 1e-300):
         return np.inf
     return t0 + contact_dt(r2, b, v2, s * s)
