@@ -99,7 +99,7 @@ class FastEngine(Engine):
             if need <= self.cap:
                 break
             self.cap = need + 4
-        self.scratch = np.zeros(self.cap, np.int32)
+        self.scratch = np.zeros(self.cap + 1, np.int32)  # + collect's spare slot
         predict_all(s.pos, s.vel, s.tloc, s.rad, s.L, s.anchor, s.skin, self.ev_t, self.ev_code,
                     self.ev_pver, self.ver, self.nl, self.nn, s.dim, s.bc)
         self._file_events()
@@ -129,7 +129,7 @@ class FastEngine(Engine):
         flat.resize(n * self.cap, refcheck=False)
         cells.spread_rows(flat, n, old, self.cap, self.nn)
         self.nl = flat.reshape(n, self.cap)
-        self.scratch = np.zeros(self.cap, np.int32)
+        self.scratch = np.zeros(self.cap + 1, np.int32)  # + collect's spare slot
 
     # -- dynamics --------------------------------------------------------------------------
     def run(self, t_end, budget):
