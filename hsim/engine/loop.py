@@ -36,6 +36,7 @@ from ..boundary import WALLS
 from ..predict import pair_time_before, refresh_time
 from ..resolvers import MERGE, USER, builtin_kernel, merges
 from . import calendar, cells, collapse
+from .prefetch import prefetch_row
 from .events import (BUDGET, COLLAPSED, COLLISIONS, DISSIPATED, EVENTS, GROW, INVALID, MERGED,
                      REACHED, REFRESHES, STALE, VIRIAL, WALL_EVENTS, advance, contact_normal,
                      normal_speed)
@@ -64,7 +65,10 @@ def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver
         if tw < best:
             best = tw
             code = n + w
-    for q in range(nn[i]):
+    m = nn[i]
+    for q in range(m):  # start every neighbour's record loading (their indices defeat the
+        prefetch_row(pos, nl[i, q])  # hardware prefetcher); the pair loop then finds them in cache
+    for q in range(m):
         j = nl[i, q]
         # the same bits as the reference's (lower, higher): the pair time is symmetric
         t = pair_time_before(ui, np.uint32(j), best, pos, vel, tloc, rad, L, dim, bc)

@@ -1,0 +1,31 @@
+"""The prefetch hint: it reaches LLVM as ``llvm.prefetch`` and changes nothing it touches."""
+import numpy as np
+import pytest
+from numba import njit
+from numba.core.errors import TypingError
+
+from hsim.engine.prefetch import prefetch_row
+
+
+@njit
+def _touch_rows(a, rows):
+    for r in rows:
+        prefetch_row(a, r)
+    return a[rows[0], 0]
+
+
+@pytest.mark.parametrize("layout", ["C", "strided view"])
+def test_prefetch_is_emitted_and_changes_nothing(layout):
+    rec = np.arange(40.0).reshape(5, 8)
+    a = rec if layout == "C" else rec[:, 1:4]  # a strided view, as System.pos is
+    before = a.copy()
+    rows = np.array([4, 0, 2], np.int32)
+    assert _touch_rows(a, rows) == before[4, 0]
+    assert np.array_equal(a, before)
+    ir = _touch_rows.inspect_llvm(_touch_rows.signatures[-1])
+    assert "llvm.prefetch" in ir
+
+
+def test_prefetch_refuses_a_1d_array():
+    with pytest.raises(TypingError):
+        _touch_rows(np.zeros(4), np.array([1]))
