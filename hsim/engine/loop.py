@@ -117,6 +117,11 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
             i = calendar.top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
             if i < 0:
                 return REACHED
+            if qi[0] > 2:  # the next events' particles: start loading them one event ahead
+                for h in range(1, 3):
+                    nx = heap[h]
+                    prefetch_row(pos, nx)
+                    prefetch_row(nl, nx)
             t = hkey[0]
             if t != t:
                 return INVALID
