@@ -17,6 +17,7 @@ from numba import njit
 
 from ..boundary import PERIODIC, min_image, wrap
 from . import links
+from .prefetch import prefetch_row
 from .events import advance
 
 
@@ -102,6 +103,14 @@ def collect(i, p, anchor, reach, L, dim, bc, gi, gf, head, nxt, out):
     loz, hiz = _axis_span(p, 2, dim, reach_i, gi, gf, bc)
     spare = out.shape[0] - 1
     count = 0
+    for cz in range(loz, hiz + 1):  # first start loading every cell's first anchor
+        bz = _wrap_cell(cz, gi[2], bc) * gi[1]
+        for cy in range(loy, hiy + 1):
+            by = (bz + _wrap_cell(cy, gi[1], bc)) * gi[0]
+            for cx in range(lox, hix + 1):
+                j = head[by + _wrap_cell(cx, gi[0], bc)]
+                if j >= 0:
+                    prefetch_row(anchor, j)
     for cz in range(loz, hiz + 1):
         bz = _wrap_cell(cz, gi[2], bc) * gi[1]
         for cy in range(loy, hiy + 1):

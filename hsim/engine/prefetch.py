@@ -1,10 +1,16 @@
 """Software prefetch: ask the CPU to start loading a particle's record before it is needed.
 
-The records a prediction reads are chosen by an index (``nl[i, q]``), which the hardware
-prefetcher cannot follow. Issuing all of a particle's neighbour loads before the pair loop lets
-their cache misses overlap instead of queueing behind each pair's arithmetic (N = 10^5,
-η = 0.5: a prediction −18 % in a microbenchmark; N = 10^4: −6 %). A prefetch never changes a
-result: it is only a hint, and an address it names is never written.
+The records the event loop reads are chosen by an index, which the hardware prefetcher cannot
+follow. Issuing those loads early lets their cache misses overlap instead of queueing behind
+each other's arithmetic. There are three places:
+
+- a prediction first prefetches all of its neighbours' records (``nl[i, q]``); at N = 10^5,
+  η = 0.5, that made a prediction 18 % faster in a microbenchmark (N = 10^4: 6 %);
+- the loop prefetches the records and list rows of the next two events' particles (heap slots
+  1 and 2), one event ahead;
+- a cell scan prefetches the first anchor of every cell before it walks the cells' lists.
+
+A prefetch never changes a result: it is only a hint, and nothing is written.
 """
 from llvmlite import ir
 from numba.core import cgutils, types
