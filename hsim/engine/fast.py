@@ -11,10 +11,13 @@ from ..resolvers import USER
 from . import calendar, cells
 from .base import Engine
 from .events import COLLISIONS, GROW, REACHED
+from .system import aligned_zeros
 from ..diagnostics import max_overlap_pairs
 from .loop import make_loop, predict_all
 
 MAX_CELLS_PER_PARTICLE = 4
+EVENT_RECORD = np.dtype([("t", "f8"), ("code", "i4"), ("pver", "i4"), ("ver", "i4"),
+                         ("hpos", "i4"), ("next", "i4"), ("prev", "i4")])
 
 
 class FastEngine(Engine):
@@ -33,15 +36,15 @@ class FastEngine(Engine):
             self._cparams, self._tc_params = collapse.params, collapse.elastic_params
             self._creport = collapse.raw
         n = s.n
-        self.ev_t = np.full(n, np.inf)
-        self.ev_code = np.zeros(n, np.int32)
-        self.ev_pver = np.zeros(n, np.int32)  # versions wrap harmlessly: only equality matters
-        self.ver = np.zeros(n, np.int32)
+        # One 32-byte record per particle for its event and queue bookkeeping: an event reads
+        # and writes most of these fields together, so at large N they cost one cache miss.
+        ev = aligned_zeros(n, 4).view(EVENT_RECORD).reshape(n)
+        ev["t"] = np.inf
+        self.ev_t, self.ev_code, self.ev_pver = ev["t"], ev["code"], ev["pver"]
+        self.ver = ev["ver"]  # versions wrap harmlessly: only equality matters
+        self.hpos, self.bnext, self.bprev = ev["hpos"], ev["next"], ev["prev"]
         self.heap = np.zeros(n, np.int32)
         self.hkey = np.zeros(n)
-        self.hpos = np.zeros(n, np.int32)
-        self.bnext = np.zeros(n, np.int32)
-        self.bprev = np.zeros(n, np.int32)
         self.bhead = np.zeros(calendar.n_buckets(n) + 1, np.int32)
         self.qi = np.zeros(7, np.int64)
         self.qf = np.zeros(2)
