@@ -117,7 +117,7 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
             i = calendar.top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
             if i < 0:
                 return REACHED
-            if qi[0] > 2:  # the next events' particles: start loading them one event ahead
+            if qi[calendar.HSIZE] > 2:  # start loading the next events' particles, one event ahead
                 for h in range(1, 3):
                     nx = heap[h]
                     prefetch_row(pos, nx)
