@@ -86,10 +86,42 @@ def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver
 @njit(cache=True)
 def predict_all(pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver, nl, nn,
                 dim, bc):
-    """Predict every particle's event (after a rebuild)."""
-    for i in range(pos.shape[0]):
-        predict(i, 0.0, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver, nl, nn,
-                dim, bc)
+    """Predict every particle's event (after a rebuild or a sync): :func:`predict` for all.
+
+    Each listed pair is timed once and offered to both (the pair time is symmetric, bit for
+    bit), which halves the work. The result is :func:`predict`'s exactly: own events first with
+    its rule, then the lexicographic least ``(t, j)`` over pairs, which no order changes; a pair
+    is skipped only if it is certainly later than both particles' current best.
+    """
+    n = pos.shape[0]
+    for i in range(n):
+        ui = np.uint32(i)
+        best = refresh_time(ui, pos, vel, tloc, anchor, skin, L, dim, bc)
+        code = n + 2 * dim
+        if bc == WALLS:
+            tw, w = boundary.wall_time(ui, pos, vel, tloc, rad, L, dim)
+            if tw < best:
+                best = tw
+                code = n + w
+        ev_t[i] = best
+        ev_code[i] = code
+    for i in range(n):
+        for q in range(nn[i]):
+            j = nl[i, q]
+            if j > i:
+                t = pair_time_before(np.uint32(i), np.uint32(j), max(ev_t[i], ev_t[j]), pos, vel,
+                                     tloc, rad, L, dim, bc)
+                if t < ev_t[i] or (t == ev_t[i] and j < ev_code[i]):
+                    ev_t[i] = t
+                    ev_code[i] = j
+                if t < ev_t[j] or (t == ev_t[j] and i < ev_code[j]):
+                    ev_t[j] = t
+                    ev_code[j] = i
+    for i in range(n):
+        if ev_t[i] < 0.0:  # as predict at now = 0: never schedule into the past
+            ev_t[i] = 0.0
+        if ev_code[i] < n:
+            ev_pver[i] = ver[ev_code[i]]
 
 
 def _make_loop(DIM, BC, RES, user_kernel, MODE):
