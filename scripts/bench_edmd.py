@@ -5,7 +5,9 @@ in its own process, so that its peak RSS is its own. Per point it reports collis
 CPU-second after a burn-in of 2 collisions per particle, peak RSS, the measured collision rate
 over the Enskog–Carnahan–Starling value (REFERENCE.md §4), the identity
 ``Z − 1 = (ωσ/6)√(πm/T)`` between virial pressure and collision rate, and the number of
-overlapping pairs (gap below −1e-9 σ) at the end. The memory per particle is the difference of
+overlapping pairs (gap below −1e-9 σ) at the end. The timed run ends in a sync (as every
+``Simulation.run`` does), which is timed once more on its own: ``sync ms``, and ``loop only``,
+the rate without it. The memory per particle is the difference of
 the median peak RSS of three runs each at N = 10^5 and 10^4 (η = 0.5).
 
     python scripts/bench_edmd.py --quick --json bench.json
@@ -49,6 +51,11 @@ def point(n, eta, per_particle):
     sim.run(events=int(per_particle * n / 2))
     cpu = time.process_time() - cpu0
     coll = int(s.counters[COLLISIONS]) - c0
+    # the run ends in a sync (advance, re-anchor, rebuild the lists and the queue), timed again
+    # here on its own: a long run pays it only at frames and checkpoints
+    cpu1 = time.process_time()
+    sim.engine.sync(sim.time)
+    sync_s = time.process_time() - cpu1
     t_obs = sim.time - t_start
     T = float(np.mean(s.mass[:, None] * s.vel ** 2))
     omega = 2 * coll / (n * t_obs)
@@ -58,6 +65,7 @@ def point(n, eta, per_particle):
     return {
         "n": n, "packing_fraction": eta, "collisions": coll,
         "collisions_per_cpu_s": coll / cpu,
+        "sync_ms": 1e3 * sync_s, "loop_collisions_per_cpu_s": coll / max(cpu - sync_s, 1e-9),
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "rate_over_enskog": omega / enskog_rate(eta, T),
         "z": z, "z_minus_1_over_identity": (z - 1) / identity,
@@ -102,14 +110,16 @@ def main():
     per = {10 ** 3: 200, 10 ** 4: 40, 10 ** 5: 10, 10 ** 6: 4}
     rows = []
     print(f"{'N':>8} {'eta':>5} {'coll/cpu-s':>11} {'RSS MB':>7} {'rate/Enskog':>11} "
-          f"{'(Z-1)/ident':>11} {'overlaps':>8} {'refresh/coll':>12}")
+          f"{'(Z-1)/ident':>11} {'overlaps':>8} {'refresh/coll':>12} {'sync ms':>8} "
+          f"{'loop only':>10}")
     for n in sizes:
         for eta in (0.2, 0.4, 0.5):
             r = run_point(n, eta, per[n])
             rows.append(r)
             print(f"{n:>8} {eta:>5} {r['collisions_per_cpu_s']:>11.3g} {r['peak_rss_mb']:>7.0f} "
                   f"{r['rate_over_enskog']:>11.4f} {r['z_minus_1_over_identity']:>11.4f} "
-                  f"{r['overlaps']:>8} {r['refresh_per_collision']:>12.2f}", flush=True)
+                  f"{r['overlaps']:>8} {r['refresh_per_collision']:>12.2f} {r['sync_ms']:>8.1f} "
+                  f"{r['loop_collisions_per_cpu_s']:>10.3g}", flush=True)
     by = {(r["n"], r["packing_fraction"]): r for r in rows}
     if (10 ** 4, 0.5) in by and (10 ** 5, 0.5) in by:
         # peak RSS moves by a few MB from process to process: the median of three runs each
