@@ -136,27 +136,88 @@ def build_all(anchor, reach, L, dim, bc, gi, gf, head, nxt, prv, cellof, nl, nn)
     """Bin every anchor and build all lists; returns the largest list length needed.
 
     If that exceeds ``nl.shape[1]`` the lists are incomplete and the caller must grow and retry.
+    The cells' linked lists are filled for the refreshes to come; the lists themselves come
+    from a counting sort of the particles by cell (``order``, with cell ``c`` at
+    ``order[start[c]:start[c + 1]]``; 4 bytes a particle and a cell, freed on return), in
+    which a row of adjacent cells along x is one run (:func:`_collect_runs`).
     """
     n = anchor.shape[0]
+    ncell = head.shape[0]
     head[:] = -1
+    start = np.zeros(ncell + 1, np.int32)
     for i in range(n):
-        grid_insert(i, cell_of_point(anchor[i], dim, gi, gf, bc), head, nxt, prv, cellof)
+        c = cell_of_point(anchor[i], dim, gi, gf, bc)
+        grid_insert(i, c, head, nxt, prv, cellof)
+        start[c + 1] += 1
+    for c in range(ncell):
+        start[c + 1] += start[c]
+    # start[c + 1] ends cell c's run; filling each run from its end leaves it at the run's
+    # start (members in increasing order), so one shift down gives start[c] = start of c
+    order = np.empty(n, np.int32)
+    for i in range(n - 1, -1, -1):
+        c = cellof[i] + 1
+        start[c] -= 1
+        order[start[c]] = i
+    for c in range(ncell):
+        start[c] = start[c + 1]
+    start[ncell] = n
     cap = nl.shape[1]
     buf = np.empty(cap + 1, np.int32)  # + the spare slot of collect
     need = 0
-    nn[:] = 0
     for i in range(n):
-        count = collect(i, anchor[i], anchor, reach, L, dim, bc, gi, gf, head, nxt, buf)
+        # each particle fills its own row: the test is symmetric (the same bits from either
+        # side), so the lists come out symmetric without a store to the partner's row
+        count = _collect_runs(i, anchor[i], anchor, reach, L, dim, bc, gi, gf, start, order,
+                              buf)
         need = max(need, count)
-        for m in range(min(count, cap)):
-            j = buf[m]
-            if j > i:
-                if nn[i] < cap and nn[j] < cap:
-                    nl[i, nn[i]] = j
-                    nn[i] += 1
-                    nl[j, nn[j]] = i
-                    nn[j] += 1
+        m = min(count, cap)
+        for q in range(m):
+            nl[i, q] = buf[q]
+        nn[i] = m
     return need
+
+
+@njit(cache=True, _nrt=False)
+def _collect_runs(i, p, anchor, reach, L, dim, bc, gi, gf, start, order, out):
+    """:func:`collect` on the counting sort of :func:`build_all`: the same neighbours (in
+    another order). The x-adjacent cells of a row are one contiguous run (two where a periodic
+    row wraps), so the 3^d cells cost 3^(d−1) short loops, not 3^d list walks that each end in
+    a mispredicted branch."""
+    reach_i = reach[i]
+    lox, hix = _axis_span(p, 0, dim, reach_i, gi, gf, bc)
+    loy, hiy = _axis_span(p, 1, dim, reach_i, gi, gf, bc)
+    loz, hiz = _axis_span(p, 2, dim, reach_i, gi, gf, bc)
+    nx = gi[0]
+    spare = out.shape[0] - 1
+    count = 0
+    for cz in range(loz, hiz + 1):
+        bz = _wrap_cell(cz, gi[2], bc) * gi[1]
+        for cy in range(loy, hiy + 1):
+            by = (bz + _wrap_cell(cy, gi[1], bc)) * nx
+            # x cells lox..hix as at most two runs of consecutive cell indices
+            a0, a1 = lox, hix
+            b0, b1 = 0, -1
+            if a0 < 0:  # periodic wrap below: cells nx + a0 .. nx − 1 first, as collect does
+                b0, b1 = 0, a1
+                a0, a1 = nx + a0, nx - 1
+            elif a1 >= nx:
+                b0, b1 = 0, a1 - nx
+                a1 = nx - 1
+            for r in range(2):
+                c0, c1 = (a0, a1) if r == 0 else (b0, b1)
+                if c1 < c0:
+                    continue
+                for m in range(start[by + c0], start[by + c1 + 1]):
+                    j = order[m]
+                    u = np.uint32(j)
+                    lim = reach_i + reach[u]
+                    d2 = 0.0
+                    for k in range(dim):
+                        d = min_image(anchor[u, k] - p[k], L[k], bc)
+                        d2 += d * d
+                    out[min(count, spare)] = j
+                    count += (d2 < lim * lim) & (j != i)
+    return count
 
 
 @njit(cache=True, inline="always")
