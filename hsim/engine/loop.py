@@ -52,12 +52,11 @@ def make_loop(dim, bc, kernel_id, user_kernel=None, collapse_mode=0):
     return _LOOPS[key]
 
 
-@njit(cache=True, inline="always")
-def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver, nl, nn,
-            dim, bc):
-    """Set particle ``i``'s one event: its earliest collision, wall contact or refresh."""
+@njit(cache=True)
+def own_event(ui, pos, vel, tloc, rad, L, anchor, skin, dim, bc):
+    """Particle ``ui``'s own event ``(t, code)``: its refresh (code ``n + 2·dim``) or, when
+    strictly sooner, its wall contact (code ``n + wall``)."""
     n = pos.shape[0]
-    ui = np.uint32(i)  # unsigned indices spare numba's negative-index wraparound (7 % here)
     best = refresh_time(ui, pos, vel, tloc, anchor, skin, L, dim, bc)
     code = n + 2 * dim
     if bc == WALLS:
@@ -65,6 +64,16 @@ def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver
         if tw < best:
             best = tw
             code = n + w
+    return best, code
+
+
+@njit(cache=True, inline="always")
+def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver, nl, nn,
+            dim, bc):
+    """Set particle ``i``'s one event: its earliest collision, wall contact or refresh."""
+    n = pos.shape[0]
+    ui = np.uint32(i)  # unsigned indices spare numba's negative-index wraparound (7 % here)
+    best, code = own_event(ui, pos, vel, tloc, rad, L, anchor, skin, dim, bc)
     m = nn[i]
     for q in range(m):  # start every neighbour's record loading (their indices defeat the
         prefetch_row(pos, nl[i, q])  # hardware prefetcher); the pair loop then finds them in cache
@@ -95,16 +104,8 @@ def predict_all(pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ve
     """
     n = pos.shape[0]
     for i in range(n):
-        ui = np.uint32(i)
-        best = refresh_time(ui, pos, vel, tloc, anchor, skin, L, dim, bc)
-        code = n + 2 * dim
-        if bc == WALLS:
-            tw, w = boundary.wall_time(ui, pos, vel, tloc, rad, L, dim)
-            if tw < best:
-                best = tw
-                code = n + w
-        ev_t[i] = best
-        ev_code[i] = code
+        ev_t[i], ev_code[i] = own_event(np.uint32(i), pos, vel, tloc, rad, L, anchor, skin, dim,
+                                        bc)
     for i in range(n):
         for q in range(nn[i]):
             j = nl[i, q]
