@@ -88,6 +88,30 @@ def _axis_span(p, k, dim, reach_i, gi, gf, bc):
     return _span(cell_coord(p[k], k, gi, gf, bc), r, gi[k], bc)
 
 
+@njit(cache=True, inline="always")
+def _spans(p, dim, reach_i, gi, gf, bc):
+    """Cell ranges ``(lox, hix, loy, hiy, loz, hiz)`` a scan around ``p`` covers."""
+    lox, hix = _axis_span(p, 0, dim, reach_i, gi, gf, bc)
+    loy, hiy = _axis_span(p, 1, dim, reach_i, gi, gf, bc)
+    loz, hiz = _axis_span(p, 2, dim, reach_i, gi, gf, bc)
+    return lox, hix, loy, hiy, loz, hiz
+
+
+@njit(cache=True, inline="always")
+def _offer(i, j, p, reach_i, anchor, reach, L, dim, bc, out, count):
+    """Write candidate ``j`` at ``out[min(count, len(out) − 1)]``; returns ``count`` advanced by
+    one if ``j ≠ i`` and its anchor is within ``reach_i + reach_j`` of ``p`` (no branch).
+    IR-inlined: as a plain call, LLVM's inlining left the refresh scan 7 % slower (η = 0.2)."""
+    u = np.uint32(j)  # unsigned: no negative-index wraparound on each load
+    lim = reach_i + reach[u]
+    d2 = 0.0
+    for k in range(dim):
+        d = min_image(anchor[u, k] - p[k], L[k], bc)
+        d2 += d * d
+    out[min(count, out.shape[0] - 1)] = j
+    return count + ((d2 < lim * lim) & (j != i))
+
+
 @njit(cache=True, _nrt=False)
 def collect(i, p, anchor, reach, L, dim, bc, gi, gf, head, nxt, out):
     """Write the neighbours of a particle ``i`` anchored at ``p`` into ``out``; returns their count.
@@ -98,10 +122,7 @@ def collect(i, p, anchor, reach, L, dim, bc, gi, gf, head, nxt, out):
     past the room, so a caller can see how much it needs.
     """
     reach_i = reach[i]
-    lox, hix = _axis_span(p, 0, dim, reach_i, gi, gf, bc)
-    loy, hiy = _axis_span(p, 1, dim, reach_i, gi, gf, bc)
-    loz, hiz = _axis_span(p, 2, dim, reach_i, gi, gf, bc)
-    spare = out.shape[0] - 1
+    lox, hix, loy, hiy, loz, hiz = _spans(p, dim, reach_i, gi, gf, bc)
     count = 0
     for cz in range(loz, hiz + 1):  # first start loading every cell's first anchor
         bz = _wrap_cell(cz, gi[2], bc) * gi[1]
@@ -119,15 +140,8 @@ def collect(i, p, anchor, reach, L, dim, bc, gi, gf, head, nxt, out):
                 c = by + _wrap_cell(cx, gi[0], bc)
                 j = head[c]
                 while j >= 0:
-                    u = np.uint32(j)  # unsigned: no negative-index wraparound on each load
-                    lim = reach_i + reach[u]
-                    d2 = 0.0
-                    for k in range(dim):
-                        d = min_image(anchor[u, k] - p[k], L[k], bc)
-                        d2 += d * d
-                    out[min(count, spare)] = j
-                    count += (d2 < lim * lim) & (j != i)
-                    j = nxt[u]
+                    count = _offer(i, j, p, reach_i, anchor, reach, L, dim, bc, out, count)
+                    j = nxt[np.uint32(j)]
     return count
 
 
@@ -184,11 +198,8 @@ def _collect_runs(i, p, anchor, reach, L, dim, bc, gi, gf, start, order, out):
     row wraps), so the 3^d cells cost 3^(d−1) short loops, not 3^d list walks that each end in
     a mispredicted branch."""
     reach_i = reach[i]
-    lox, hix = _axis_span(p, 0, dim, reach_i, gi, gf, bc)
-    loy, hiy = _axis_span(p, 1, dim, reach_i, gi, gf, bc)
-    loz, hiz = _axis_span(p, 2, dim, reach_i, gi, gf, bc)
+    lox, hix, loy, hiy, loz, hiz = _spans(p, dim, reach_i, gi, gf, bc)
     nx = gi[0]
-    spare = out.shape[0] - 1
     count = 0
     for cz in range(loz, hiz + 1):
         bz = _wrap_cell(cz, gi[2], bc) * gi[1]
@@ -208,15 +219,7 @@ def _collect_runs(i, p, anchor, reach, L, dim, bc, gi, gf, start, order, out):
                 if c1 < c0:
                     continue
                 for m in range(start[by + c0], start[by + c1 + 1]):
-                    j = order[m]
-                    u = np.uint32(j)
-                    lim = reach_i + reach[u]
-                    d2 = 0.0
-                    for k in range(dim):
-                        d = min_image(anchor[u, k] - p[k], L[k], bc)
-                        d2 += d * d
-                    out[min(count, spare)] = j
-                    count += (d2 < lim * lim) & (j != i)
+                    count = _offer(i, order[m], p, reach_i, anchor, reach, L, dim, bc, out, count)
     return count
 
 
