@@ -12,6 +12,8 @@ Grid parameters: ``gi = [n_x, n_y, n_z]`` cells per axis (1 on unused axes) and
 ``reach = R_max + skin_max``. Periodic grids wrap; open and walled grids clamp, so a particle
 outside the grid sits in an edge cell (clamping never separates two cells that were adjacent).
 """
+import functools
+
 import numpy as np
 from numba import njit
 
@@ -145,70 +147,94 @@ def collect(i, p, anchor, reach, L, dim, bc, gi, gf, head, nxt, out):
     return count
 
 
-@njit(cache=True)
-def build_all(anchor, reach, L, dim, bc, gi, gf, head, nxt, prv, cellof, nl, nn):
-    """Bin every anchor and build all lists; returns the largest list length needed.
+@functools.cache
+def list_builder(DIM, BC):
+    """``build_all`` (below) for one (dimension, boundary), cached in-process and on disk."""
+    # dim and bc are constants so that the candidate test below compiles to vector code.
+    @njit(cache=True, _nrt=False)
+    def build_all(anchor, reach, L, gi, gf, head, nxt, prv, cellof, nl, nn, start, order, cand,
+                  cidx, ok, buf):
+        """Bin every anchor and build all lists; returns ``(need, room)``.
 
-    If that exceeds ``nl.shape[1]`` the lists are incomplete and the caller must grow and retry.
-    The cells' linked lists are filled for the refreshes to come; the lists themselves come
-    from a counting sort of the particles by cell (``order``, with cell ``c`` at
-    ``order[start[c]:start[c + 1]]``; 4 bytes a particle and a cell, freed on return), in
-    which a row of adjacent cells along x is one run (:func:`_collect_runs`).
-    """
-    n = anchor.shape[0]
-    ncell = head.shape[0]
-    head[:] = -1
-    start = np.zeros(ncell + 1, np.int32)
-    for i in range(n):
-        c = cell_of_point(anchor[i], dim, gi, gf, bc)
-        grid_insert(i, c, head, nxt, prv, cellof)
-        start[c + 1] += 1
-    for c in range(ncell):
-        start[c + 1] += start[c]
-    # start[c + 1] ends cell c's run; filling each run from its end leaves it at the run's
-    # start (members in increasing order), so one shift down gives start[c] = start of c
-    order = np.empty(n, np.int32)
-    for i in range(n - 1, -1, -1):
-        c = cellof[i] + 1
-        start[c] -= 1
-        order[start[c]] = i
-    for c in range(ncell):
-        start[c] = start[c + 1]
-    start[ncell] = n
-    cap = nl.shape[1]
-    buf = np.empty(cap + 1, np.int32)  # + the spare slot of collect
-    need = 0
-    for i in range(n):
-        # each particle fills its own row: the test is symmetric (the same bits from either
-        # side), so the lists come out symmetric without a store to the partner's row
-        count = _collect_runs(i, anchor[i], anchor, reach, L, dim, bc, gi, gf, start, order,
-                              buf)
-        need = max(need, count)
-        m = min(count, cap)
-        for q in range(m):
-            nl[i, q] = buf[q]
-        nn[i] = m
-    return need
+        ``need`` is the longest list and ``room`` the most candidates around one cell: if
+        ``need > nl.shape[1]`` or ``room > len(cidx)`` the lists are incomplete, and the caller
+        must grow ``nl`` or the candidate buffers (``cand``: (d + 1, room) anchors and reaches,
+        ``cidx``, ``ok``) and retry. ``buf`` has ``nl.shape[1] + 1`` slots, ``start`` one per
+        cell and one more, ``order`` one per particle.
+
+        The cells' linked lists are filled for the refreshes to come. The lists themselves come
+        from a counting sort by cell (cell ``c`` holds ``order[start[c]:start[c + 1]]``): the
+        anchors of the cells around ``c`` are gathered once into ``cand`` (a row of x-adjacent
+        cells is one run of the sort), then every particle of ``c`` is tested against all of them
+        in one pass that vectorises, and the kept ones are compacted into its row. The neighbours
+        are :func:`collect`'s (the same test, around each particle's own cell).
+        """
+        n = anchor.shape[0]
+        ncell = head.shape[0]
+        head[:] = -1
+        start[:] = 0
+        for i in range(n):
+            c = cell_of_point(anchor[i], DIM, gi, gf, BC)
+            grid_insert(i, c, head, nxt, prv, cellof)
+            start[c + 1] += 1
+        for c in range(ncell):
+            start[c + 1] += start[c]
+        # start[c + 1] ends cell c's run; filling each run from its end leaves it at the run's
+        # start (members in increasing order), so one shift down gives start[c] = start of c
+        for i in range(n - 1, -1, -1):
+            c = cellof[i] + 1
+            start[c] -= 1
+            order[start[c]] = i
+        for c in range(ncell):
+            start[c] = start[c + 1]
+        start[ncell] = n
+        cap = nl.shape[1]
+        need = 0
+        room = 0
+        for c in range(ncell):
+            if start[c + 1] == start[c]:
+                continue
+            nb = _gather(c, anchor, reach, DIM, BC, gi, gf, start, order, cand, cidx)
+            room = max(room, nb)
+            if nb > cidx.shape[0]:
+                continue
+            for m in range(start[c], start[c + 1]):
+                # each particle fills its own row: the test is symmetric (the same bits from
+                # either side), so the lists come out symmetric without a store to the partner
+                i = order[m]
+                count = _select(i, nb, anchor, reach, L, DIM, BC, cand, cidx, ok, buf)
+                need = max(need, count)
+                q = min(count, cap)
+                for k in range(q):
+                    nl[i, k] = buf[k]
+                nn[i] = q
+        return need, room
+
+    return build_all
 
 
-@njit(cache=True, _nrt=False)
-def _collect_runs(i, p, anchor, reach, L, dim, bc, gi, gf, start, order, out):
-    """:func:`collect` on the counting sort of :func:`build_all`: the same neighbours (in
-    another order). The x-adjacent cells of a row are one contiguous run (two where a periodic
-    row wraps), so the 3^d cells cost 3^(d−1) short loops, not 3^d list walks that each end in
-    a mispredicted branch."""
-    reach_i = reach[i]
-    lox, hix, loy, hiy, loz, hiz = _spans(p, dim, reach_i, gi, gf, bc)
+@njit(cache=True, inline="always")
+def _gather(c, anchor, reach, dim, bc, gi, gf, start, order, cand, cidx):
+    """Copy the anchors and reaches of every particle in the cells a scan around cell ``c``
+    covers (for the largest reach) into ``cand``, their indices into ``cidx``; returns their
+    count, which goes on past the room (nothing is written there)."""
+    cx = c % gi[0]
+    cy = (c // gi[0]) % gi[1]
+    cz = c // (gi[0] * gi[1])
+    lox, hix = _cell_span(cx, 0, dim, gi, gf, bc)
+    loy, hiy = _cell_span(cy, 1, dim, gi, gf, bc)
+    loz, hiz = _cell_span(cz, 2, dim, gi, gf, bc)
     nx = gi[0]
-    count = 0
-    for cz in range(loz, hiz + 1):
-        bz = _wrap_cell(cz, gi[2], bc) * gi[1]
-        for cy in range(loy, hiy + 1):
-            by = (bz + _wrap_cell(cy, gi[1], bc)) * nx
+    room = cidx.shape[0]
+    nb = 0
+    for z in range(loz, hiz + 1):
+        bz = _wrap_cell(z, gi[2], bc) * gi[1]
+        for y in range(loy, hiy + 1):
+            by = (bz + _wrap_cell(y, gi[1], bc)) * nx
             # x cells lox..hix as at most two runs of consecutive cell indices
             a0, a1 = lox, hix
             b0, b1 = 0, -1
-            if a0 < 0:  # periodic wrap below: cells nx + a0 .. nx − 1 first, as collect does
+            if a0 < 0:  # periodic wrap below: cells nx + a0 .. nx − 1 first
                 b0, b1 = 0, a1
                 a0, a1 = nx + a0, nx - 1
             elif a1 >= nx:
@@ -219,7 +245,44 @@ def _collect_runs(i, p, anchor, reach, L, dim, bc, gi, gf, start, order, out):
                 if c1 < c0:
                     continue
                 for m in range(start[by + c0], start[by + c1 + 1]):
-                    count = _offer(i, order[m], p, reach_i, anchor, reach, L, dim, bc, out, count)
+                    if nb < room:
+                        j = order[m]
+                        for k in range(dim):
+                            cand[k, nb] = anchor[j, k]
+                        cand[dim, nb] = reach[j]
+                        cidx[nb] = j
+                    nb += 1
+    return nb
+
+
+@njit(cache=True, inline="always")
+def _cell_span(cc, k, dim, gi, gf, bc):
+    """:func:`_axis_span` for any particle of a cell at coordinate ``cc`` (the largest reach)."""
+    if k >= dim:
+        return 0, 0
+    r = int(np.ceil((gf[6] + gf[6]) / gf[3 + k]))
+    return _span(cc, r, gi[k], bc)
+
+
+@njit(cache=True, inline="always")
+def _select(i, nb, anchor, reach, L, dim, bc, cand, cidx, ok, out):
+    """:func:`_offer` for the ``nb`` gathered candidates, into ``out``; returns the count.
+
+    The distance tests are one branch-free pass (vector code), then the kept indices are
+    compacted with :func:`collect`'s spare-slot write."""
+    reach_i = reach[i]
+    for m in range(nb):
+        d2 = 0.0
+        for k in range(dim):
+            d = min_image(cand[k, m] - anchor[i, k], L[k], bc)
+            d2 += d * d
+        lim = reach_i + cand[dim, m]
+        ok[m] = (d2 < lim * lim) & (cidx[m] != i)
+    last = out.shape[0] - 1
+    count = 0
+    for m in range(nb):
+        out[min(count, last)] = cidx[m]
+        count += ok[m]
     return count
 
 

@@ -13,7 +13,7 @@ from .base import Engine
 from .events import COLLISIONS, GROW, REACHED
 from .system import aligned_zeros
 from ..diagnostics import max_overlap_pairs
-from .loop import make_loop, predict_all
+from .loop import make_loop, predictor
 
 MAX_CELLS_PER_PARTICLE = 4
 EVENT_RECORD = np.dtype([("t", "f8"), ("code", "i4"), ("pver", "i4"), ("ver", "i4"),
@@ -30,6 +30,8 @@ class FastEngine(Engine):
         user = resolver.kernel if resolver.kernel_id == USER else None
         mode = collapse.mode if collapse is not None else 0
         self._run = make_loop(s.dim, s.bc, resolver.kernel_id, user, mode)
+        self._predict_all = predictor(s.dim, s.bc)
+        self._build_all = cells.list_builder(s.dim, s.bc)
         if collapse is None:
             self._cparams, self._tc_params, self._creport = np.zeros(7), resolver.params, np.zeros(8)
         else:
@@ -59,6 +61,7 @@ class FastEngine(Engine):
         self.log_j = np.zeros(log_capacity, np.int64)
         self.log_t = np.zeros(log_capacity, np.float64)
         self.work = np.zeros((2, s.dim))
+        self._candidates(256)  # grown by rebuild if a cell's surroundings hold more
         self.rebuild()
         self.run(0.0, 0)  # compile (or load from the on-disk cache) before the clock starts
 
@@ -92,26 +95,38 @@ class FastEngine(Engine):
         """Grid, neighbour lists, predictions and heap from scratch (at start and every sync)."""
         s = self.s
         self._grid()
+        start = np.zeros(self.head.shape[0] + 1, np.int32)  # the counting sort of build_all
+        order = np.zeros(s.n, np.int32)
         while True:
             self.nl = None  # free the old lists first: two at once would set the peak memory
             self._nl_flat = None
             self._nl_flat = np.zeros(s.n * self.cap, np.int32)
             self.nl = self._nl_flat.reshape(s.n, self.cap)
-            need = cells.build_all(s.anchor, s.reach, s.L, s.dim, s.bc, self.gi, self.gf,
-                                   self.head, self.nxt, self.prv, self.cellof, self.nl, self.nn)
-            if need <= self.cap:
+            need, room = self._build_all(
+                s.anchor, s.reach, s.L, self.gi, self.gf, self.head, self.nxt, self.prv,
+                self.cellof, self.nl, self.nn, start, order, self._cand, self._cidx, self._ok,
+                np.zeros(self.cap + 1, np.int32))
+            if room > self._cidx.shape[0]:
+                self._candidates(room)
+            elif need <= self.cap:
                 break
-            self.cap = need + 4
+            self.cap = max(self.cap, need + 4)
         self.scratch = np.zeros(self.cap + 1, np.int32)  # + collect's spare slot
-        predict_all(s.pos, s.vel, s.tloc, s.rad, s.L, s.anchor, s.skin, self.ev_t, self.ev_code,
-                    self.ev_pver, self.ver, self.nl, self.nn, s.dim, s.bc)
+        self._predict_all(s.pos, s.vel, s.tloc, s.rad, s.L, s.anchor, s.skin, self.ev_t,
+                          self.ev_code, self.ev_pver, self.ver, self.nl, self.nn)
         self._file_events()
+
+    def _candidates(self, room):
+        """Buffers for ``room`` gathered candidates of :func:`~hsim.engine.cells.list_builder`."""
+        self._cand = np.zeros((self.s.dim + 1, room))
+        self._cidx = np.zeros(room, np.int32)
+        self._ok = np.zeros(room, np.uint8)
 
     def repredict(self):
         """Predictions and heap afresh, on the current cells and neighbour lists (after a kick)."""
         s = self.s
-        predict_all(s.pos, s.vel, s.tloc, s.rad, s.L, s.anchor, s.skin, self.ev_t, self.ev_code,
-                    self.ev_pver, self.ver, self.nl, self.nn, s.dim, s.bc)
+        self._predict_all(s.pos, s.vel, s.tloc, s.rad, s.L, s.anchor, s.skin, self.ev_t,
+                          self.ev_code, self.ev_pver, self.ver, self.nl, self.nn)
         self._file_events()
 
     def _file_events(self):

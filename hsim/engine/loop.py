@@ -28,6 +28,8 @@ needs more room; nothing of that event was applied), ``INVALID`` (a non-finite e
 ``COLLAPSED`` (the collision just applied completed a collapse burst; ``creport`` says where)
 or ``MERGED`` (the first event of the heap is a merging contact, left unapplied for the driver).
 """
+import functools
+
 import numpy as np
 from numba import njit
 
@@ -41,15 +43,10 @@ from .events import (BUDGET, COLLAPSED, COLLISIONS, DISSIPATED, EVENTS, GROW, IN
                      REACHED, REFRESHES, STALE, VIRIAL, WALL_EVENTS, advance, contact_normal,
                      normal_speed)
 
-_LOOPS = {}
-
-
+@functools.cache
 def make_loop(dim, bc, kernel_id, user_kernel=None, collapse_mode=0):
     """The event loop for one scene type (cached in-process and, for built-ins, on disk)."""
-    key = (dim, bc, kernel_id, user_kernel, collapse_mode)
-    if key not in _LOOPS:
-        _LOOPS[key] = _make_loop(dim, bc, kernel_id, user_kernel, collapse_mode)
-    return _LOOPS[key]
+    return _make_loop(dim, bc, kernel_id, user_kernel, collapse_mode)
 
 
 @njit(cache=True)
@@ -92,37 +89,45 @@ def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver
         ev_pver[i] = ver[code]
 
 
-@njit(cache=True)
-def predict_all(pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver, nl, nn,
-                dim, bc):
-    """Predict every particle's event (after a rebuild or a sync): :func:`predict` for all.
+@functools.cache
+def predictor(DIM, BC):
+    """``predict_all(pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver, nl, nn)``
+    for one (dimension, boundary), cached in-process and on disk."""
+    # Constants and no reference counting, as in the loop: with dim and bc as run-time
+    # arguments numba kept own_event a call (with reference counts on its array arguments),
+    # and the whole prediction took 2.9x as long (577 against 202 ms at N = 10^6).
+    @njit(cache=True, _nrt=False)
+    def predict_all(pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver, nl, nn):
+        """Predict every particle's event (after a rebuild or a sync): :func:`predict` for all.
 
-    Each listed pair is timed once and offered to both (the pair time is symmetric, bit for
-    bit), which halves the work. The result is :func:`predict`'s exactly: own events first with
-    its rule, then the lexicographic least ``(t, j)`` over pairs, which no order changes; a pair
-    is skipped only if it is certainly later than both particles' current best.
-    """
-    n = pos.shape[0]
-    for i in range(n):
-        ev_t[i], ev_code[i] = own_event(np.uint32(i), pos, vel, tloc, rad, L, anchor, skin, dim,
-                                        bc)
-    for i in range(n):
-        for q in range(nn[i]):
-            j = nl[i, q]
-            if j > i:
-                t = pair_time_before(np.uint32(i), np.uint32(j), max(ev_t[i], ev_t[j]), pos, vel,
-                                     tloc, rad, L, dim, bc)
-                if t < ev_t[i] or (t == ev_t[i] and j < ev_code[i]):
-                    ev_t[i] = t
-                    ev_code[i] = j
-                if t < ev_t[j] or (t == ev_t[j] and i < ev_code[j]):
-                    ev_t[j] = t
-                    ev_code[j] = i
-    for i in range(n):
-        if ev_t[i] < 0.0:  # as predict at now = 0: never schedule into the past
-            ev_t[i] = 0.0
-        if ev_code[i] < n:
-            ev_pver[i] = ver[ev_code[i]]
+        Each listed pair is timed once and offered to both (the pair time is symmetric, bit for
+        bit), which halves the work. The result is :func:`predict`'s exactly: own events first
+        with its rule, then the lexicographic least ``(t, j)`` over pairs, which no order
+        changes; a pair is skipped only if it is certainly later than both particles' best.
+        """
+        n = pos.shape[0]
+        for i in range(n):
+            ev_t[i], ev_code[i] = own_event(np.uint32(i), pos, vel, tloc, rad, L, anchor, skin,
+                                            DIM, BC)
+        for i in range(n):
+            for q in range(nn[i]):
+                j = nl[i, q]
+                if j > i:
+                    t = pair_time_before(np.uint32(i), np.uint32(j), max(ev_t[i], ev_t[j]), pos,
+                                         vel, tloc, rad, L, DIM, BC)
+                    if t < ev_t[i] or (t == ev_t[i] and j < ev_code[i]):
+                        ev_t[i] = t
+                        ev_code[i] = j
+                    if t < ev_t[j] or (t == ev_t[j] and i < ev_code[j]):
+                        ev_t[j] = t
+                        ev_code[j] = i
+        for i in range(n):
+            if ev_t[i] < 0.0:  # as predict at now = 0: never schedule into the past
+                ev_t[i] = 0.0
+            if ev_code[i] < n:
+                ev_pver[i] = ver[ev_code[i]]
+
+    return predict_all
 
 
 def _make_loop(DIM, BC, RES, user_kernel, MODE):

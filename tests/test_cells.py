@@ -1,0 +1,93 @@
+"""Neighbour lists of the fast engine against the all-pairs anchor criterion."""
+import numpy as np
+import pytest
+
+from hsim.engine.fast import FastEngine
+from hsim.engine.events import COLLISIONS
+from hsim.engine.system import System
+from hsim.resolvers import Elastic
+
+
+def all_pairs_lists(s):
+    """For every ``i`` the set of ``j ≠ i`` with ``|anchor_j − anchor_i| < reach_i + reach_j``,
+    with :func:`hsim.engine.cells._offer`'s arithmetic (minimum image, then ``Σ d²``)."""
+    a, reach = s.anchor, s.reach
+    periodic = s.bc == 1
+    out = []
+    for i in range(s.n):
+        d2 = np.zeros(s.n)
+        for k in range(s.dim):
+            d = a[:, k] - a[i, k]
+            if periodic:
+                d = np.where(d > 0.5 * s.L[k], d - s.L[k], np.where(d < -0.5 * s.L[k],
+                                                                    d + s.L[k], d))
+            d2 += d * d
+        lim = reach[i] + reach
+        near = d2 < lim * lim
+        near[i] = False
+        out.append(set(np.flatnonzero(near).tolist()))
+    return out
+
+
+def engine_lists(eng):
+    return [set(eng.nl[i, :eng.nn[i]].tolist()) for i in range(eng.s.n)]
+
+
+def scene(dim, kind, n, seed, spread=0.0, box=None):
+    """``n`` spheres placed at random without overlap in a box (side ``box``), radii 0.5 with a
+    relative spread, Maxwellian velocities."""
+    rng = np.random.default_rng(seed)
+    rad = 0.5 * (1 + spread * rng.uniform(-1, 1, n))
+    side = box if box is not None else (n * 8.0) ** (1 / dim)
+    x = []
+    while len(x) < n:
+        p = rng.uniform(1.0, side - 1.0, dim)
+        r = rad[len(x)]
+        if all(np.linalg.norm(p - q) > r + rad[m] for m, q in enumerate(x)):
+            x.append(p)
+    x = np.array(x)
+    L = None if kind == "open" else [side] * dim
+    return System.from_particles(dim, kind, L, x, rng.normal(size=(n, dim)), rad, rad ** dim)
+
+
+CASES = [(1, "periodic", 0.0), (1, "open", 0.3), (2, "periodic", 0.0), (2, "walls", 0.4),
+         (2, "open", 0.0), (3, "periodic", 0.0), (3, "periodic", 0.6), (3, "walls", 0.0),
+         (3, "open", 0.3)]
+
+
+@pytest.mark.parametrize("dim, kind, spread", CASES)
+def test_rebuilt_lists_are_exactly_the_all_pairs_neighbours(dim, kind, spread):
+    """At the start and after a sync (every particle moved, lists refreshed in between)."""
+    s = scene(dim, kind, 300, seed=dim + len(kind), spread=spread)
+    eng = FastEngine(s, Elastic())
+    assert engine_lists(eng) == all_pairs_lists(s)
+    eng.run(np.inf, 20 * s.n)
+    assert s.counters[COLLISIONS] > 0
+    eng.sync(eng.origin + float(s.tloc.max()))
+    assert engine_lists(eng) == all_pairs_lists(s)
+
+
+def test_small_periodic_box_lists_each_neighbour_once():
+    # Three cells per axis: the scan around any cell covers the whole box, wrapped once.
+    s = scene(3, "periodic", 40, seed=4, box=6.0)
+    eng = FastEngine(s, Elastic())
+    assert tuple(eng.gi) == (3, 3, 3)
+    rows = [eng.nl[i, :eng.nn[i]].tolist() for i in range(s.n)]
+    assert all(len(r) == len(set(r)) for r in rows)
+    assert [set(r) for r in rows] == all_pairs_lists(s)
+
+
+def test_crowded_cells_grow_the_candidate_buffers():
+    # One R = 6 sphere makes cells of edge > 13 around 2D disks of R = 0.5: hundreds of
+    # candidates around a cell, more than the initial buffers hold.
+    rng = np.random.default_rng(7)
+    L = 40.0
+    g = np.stack(np.meshgrid(np.arange(32), np.arange(32), indexing="ij"), -1).reshape(-1, 2)
+    x = (g + 0.5) * (L / 32)
+    x = np.vstack([[L / 2, L / 2], x[np.linalg.norm(x - L / 2, axis=1) > 7.0]])
+    rad = np.full(len(x), 0.5)
+    rad[0] = 6.0
+    s = System.from_particles(2, "periodic", [L, L], x, rng.normal(size=x.shape), rad, rad ** 2)
+    eng = FastEngine(s, Elastic())
+    assert eng._cidx.shape[0] > 256
+    assert engine_lists(eng) == all_pairs_lists(s)
