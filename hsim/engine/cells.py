@@ -356,9 +356,10 @@ def refresh(i, t, pos, vel, tloc, L, anchor, reach, p, gi, gf, head, nxt, prv, c
     """Advance ``i`` to ``t``, re-anchor it there and rebuild its list; False if a list is full.
 
     Nothing changes when it returns False (the caller grows the lists and retries). The event
-    loop calls this rather than inlining it: a refresh is dominated by its scan of 3^d cells,
-    so the call costs nothing measurable, and one compiled copy (``dim`` and ``bc`` at run
-    time) serves every loop variant, which inlined would each compile it again.
+    loop calls this rather than inlining it (a refresh is dominated by its scan of 3^d cells,
+    so the call costs nothing measurable), with ``dim`` and ``bc`` as constants: one copy per
+    (dimension, boundary), shared by the loop variants, which at η = 0.2 ran 2.5–3 % faster
+    (N = 10^4) and 1.5 % (10^5) than one copy with both at run time.
     """
     dt = t - tloc[i]
     for k in range(dim):

@@ -11,7 +11,7 @@ Compile time: numba's IR inlining (``inline="always"``) re-types a callee at eve
 every variant, so only what is hot and per-scene is inlined (``predict``, the pair time, the
 resolver). Tiny helpers are plain ``@njit`` functions, which LLVM inlines after numba has typed
 them once per constant argument; the queue and a particle refresh are called (one copy for all
-variants). That cut a loop variant from ~19 s to ~6 s of compile, with no loss of speed.
+variants of a dimension and boundary). That cut a loop variant from ~19 s to ~6 s of compile, with no loss of speed.
 
 Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)::
 
@@ -145,8 +145,6 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
             cstate, cint, cparams, tc_params, creport,
             counters, accum, log_i, log_j, log_t, work, origin, t_end, budget):
         n = pos.shape[0]
-        DIM_RT = np.int64(DIM)  # not literal: cells.refresh is compiled once for all scenes
-        BC_RT = np.int64(BC)
         nvec = work[0]
         p = work[1]
         done = 0
@@ -224,7 +222,7 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
                 counters[EVENTS] += 1
             else:
                 if not cells.refresh(i, t, pos, vel, tloc, L, anchor, reach, p, gi, gf, head, nxt,
-                                     prv, cellof, nl, nn, scratch, stamp, tag, DIM_RT, BC_RT):
+                                     prv, cellof, nl, nn, scratch, stamp, tag, DIM, BC):
                     return GROW
                 ver[i] += 1
                 counters[REFRESHES] += 1
