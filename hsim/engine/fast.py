@@ -64,6 +64,7 @@ class FastEngine(Engine):
         self._candidates(256)  # grown by rebuild if a cell's surroundings hold more
         self.rebuild()
         self.run(0.0, 0)  # compile (or load from the on-disk cache) before the clock starts
+        cells.spread_rows(self._nl_flat, 0, self.cap, self.cap, self.nn)  # and _grow's kernel
 
     # -- set-up ------------------------------------------------------------------------------
     def _grid(self):
