@@ -82,21 +82,31 @@ def _wrap_cell(c, nc, bc):
 
 
 @njit(cache=True, inline="always")
-def _axis_span(p, k, dim, reach_i, gi, gf, bc):
-    """Cell range to scan along axis ``k`` (``(0, 0)`` on axes beyond ``dim``)."""
+def _axis_span(cc, k, dim, reach_i, gi, gf, bc):
+    """Cell range to scan along axis ``k`` around cell coordinate ``cc`` for a particle of
+    reach ``reach_i`` (``(0, 0)`` on axes beyond ``dim``)."""
     if k >= dim:
         return 0, 0
     r = int(np.ceil((reach_i + gf[6]) / gf[3 + k]))
-    return _span(cell_coord(p[k], k, gi, gf, bc), r, gi[k], bc)
+    return _span(cc, r, gi[k], bc)
+
+
+@njit(cache=True, inline="always")
+def _cell_spans(cx, cy, cz, dim, reach_i, gi, gf, bc):
+    """Cell ranges ``(lox, hix, loy, hiy, loz, hiz)`` a scan around cell ``(cx, cy, cz)`` covers."""
+    lox, hix = _axis_span(cx, 0, dim, reach_i, gi, gf, bc)
+    loy, hiy = _axis_span(cy, 1, dim, reach_i, gi, gf, bc)
+    loz, hiz = _axis_span(cz, 2, dim, reach_i, gi, gf, bc)
+    return lox, hix, loy, hiy, loz, hiz
 
 
 @njit(cache=True, inline="always")
 def _spans(p, dim, reach_i, gi, gf, bc):
-    """Cell ranges ``(lox, hix, loy, hiy, loz, hiz)`` a scan around ``p`` covers."""
-    lox, hix = _axis_span(p, 0, dim, reach_i, gi, gf, bc)
-    loy, hiy = _axis_span(p, 1, dim, reach_i, gi, gf, bc)
-    loz, hiz = _axis_span(p, 2, dim, reach_i, gi, gf, bc)
-    return lox, hix, loy, hiy, loz, hiz
+    """:func:`_cell_spans` around the cell of point ``p``."""
+    cx = cell_coord(p[0], 0, gi, gf, bc)
+    cy = cell_coord(p[1], 1, gi, gf, bc) if dim > 1 else 0
+    cz = cell_coord(p[2], 2, gi, gf, bc) if dim > 2 else 0
+    return _cell_spans(cx, cy, cz, dim, reach_i, gi, gf, bc)
 
 
 @njit(cache=True, inline="always")
@@ -221,9 +231,7 @@ def _gather(c, anchor, reach, dim, bc, gi, gf, start, order, cand, cidx):
     cx = c % gi[0]
     cy = (c // gi[0]) % gi[1]
     cz = c // (gi[0] * gi[1])
-    lox, hix = _cell_span(cx, 0, dim, gi, gf, bc)
-    loy, hiy = _cell_span(cy, 1, dim, gi, gf, bc)
-    loz, hiz = _cell_span(cz, 2, dim, gi, gf, bc)
+    lox, hix, loy, hiy, loz, hiz = _cell_spans(cx, cy, cz, dim, gf[6], gi, gf, bc)
     nx = gi[0]
     room = cidx.shape[0]
     nb = 0
@@ -253,15 +261,6 @@ def _gather(c, anchor, reach, dim, bc, gi, gf, start, order, cand, cidx):
                         cidx[nb] = j
                     nb += 1
     return nb
-
-
-@njit(cache=True, inline="always")
-def _cell_span(cc, k, dim, gi, gf, bc):
-    """:func:`_axis_span` for any particle of a cell at coordinate ``cc`` (the largest reach)."""
-    if k >= dim:
-        return 0, 0
-    r = int(np.ceil((gf[6] + gf[6]) / gf[3 + k]))
-    return _span(cc, r, gi[k], bc)
 
 
 @njit(cache=True, inline="always")
