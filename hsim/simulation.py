@@ -24,7 +24,7 @@ from .collapse import CollapseError, CollapseRule
 from .errors import SimulationError
 from .predict import any_contact_ahead
 from .engine.events import (ACCUM_NAMES, BUDGET, COLLAPSED, COLLISIONS, COUNTER_NAMES, DISSIPATED,
-                            EVENTS, INVALID, MERGED, MERGED_ENERGY, MERGES, VIRIAL)
+                            EVENTS, INVALID, MERGED, MERGED_ENERGY, MERGES, NO_END, VIRIAL)
 from .engine.fast import FastEngine
 from .engine.reference import ReferenceEngine
 from .engine.system import System
@@ -260,11 +260,13 @@ class Simulation:
             self.engine.rebuild()
         while True:
             t_sys, kinds = self._next_system_event(t_end)
-            left = budget_end - s.counters[EVENTS]
             before = s.counters[EVENTS]
             t_before = float(s.tloc.max(initial=0.0))
             chunk = min(CHUNK, max(10_000, 20 * s.n))  # small systems check free flight soon
-            status = self.engine.run(t_sys - self.engine.origin, int(min(chunk, left)))
+            # the loop stops at the budget's last collision or wall event itself: returning for
+            # the driver to count them cost a call per few events where refreshes outnumber them
+            events_end = NO_END if budget_end == math.inf else int(budget_end)
+            status = self.engine.run(t_sys - self.engine.origin, chunk, events_end)
             if status == COLLAPSED:
                 return self._collapsed()
             if status == MERGED:
@@ -285,8 +287,7 @@ class Simulation:
                 if s.counters[EVENTS] == before and t_sys == math.inf and self._free_flight():
                     self._sync(self.engine.origin + float(s.tloc.max()))
                     return "free_flight"
-                if chunk <= left:
-                    self._check_stall(chunk, t_before)
+                self._check_stall(chunk, t_before)  # a whole chunk of events ran
                 continue
             if kinds == {"kick"}:
                 self._kick(t_sys)

@@ -25,6 +25,7 @@ ACCUM_NAMES = ("energy_dissipated", "virial", "energy_merged")
 # MERGED: the next event is a contact that merges (the ``merge`` model); nothing of it is
 # applied, it stays first in the queue for the driver (:mod:`hsim.merge`).
 REACHED, BUDGET, GROW, INVALID, COLLAPSED, MERGED = range(6)
+NO_END = 2 ** 62  # an ``events_end`` that no run reaches
 
 
 @njit(cache=True)

@@ -10,7 +10,7 @@ from ..boundary import PERIODIC, WALLS
 from ..resolvers import USER
 from . import calendar, cells
 from .base import Engine
-from .events import COLLISIONS, GROW, REACHED
+from .events import COLLISIONS, GROW, NO_END, REACHED
 from .system import aligned_zeros
 from ..diagnostics import max_overlap_pairs
 from .loop import make_loop, predictor
@@ -151,8 +151,9 @@ class FastEngine(Engine):
         self.scratch = np.zeros(self.cap + 1, np.int32)  # + collect's spare slot
 
     # -- dynamics --------------------------------------------------------------------------
-    def run(self, t_end, budget):
-        """Process events with ``t < t_end``, at most ``budget`` of any kind; returns a status."""
+    def run(self, t_end, budget, events_end=NO_END):
+        """Process events with ``t < t_end``, at most ``budget`` of any kind, until the count of
+        collisions and wall events reaches ``events_end``; returns a status."""
         s = self.s
         if s.n == 0:
             return REACHED
@@ -167,7 +168,7 @@ class FastEngine(Engine):
                 self.head, self.nxt, self.prv, self.cellof,
                 s.cstate, s.cint, self._cparams, self._tc_params, self._creport,
                 s.counters, s.accum, self.log_i, self.log_j, self.log_t, self.work, self.origin,
-                float(t_end), int(budget))
+                float(t_end), int(budget), int(events_end))
             if status != GROW:
                 return status
             self._grow()

@@ -20,10 +20,11 @@ Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)
     heap, hkey, hpos, bnext, bprev, bhead, qi, qf                         queue (calendar)
     nl, nn, scratch, stamp, tag, gi, gf, head, nxt, prv, cellof           neighbour search
     cstate, cint, cparams, tc_params, creport                             collapse (hsim.engine.collapse)
-    counters, accum, log_i, log_j, log_t, work (2, d), origin, t_end, budget   bookkeeping
+    counters, accum, log_i, log_j, log_t, work (2, d), origin, t_end, budget, events_end
 
 It returns a status from :mod:`hsim.engine.events`: ``REACHED`` (next event at or past
-``t_end``), ``BUDGET`` (``budget`` events of any kind processed), ``GROW`` (a neighbour list
+``t_end``), ``BUDGET`` (``budget`` events of any kind processed, or the collisions and wall
+events counted in ``counters[EVENTS]`` reached ``events_end``), ``GROW`` (a neighbour list
 needs more room; nothing of that event was applied), ``INVALID`` (a non-finite event time) or
 ``COLLAPSED`` (the collision just applied completed a collapse burst; ``creport`` says where)
 or ``MERGED`` (the first event of the heap is a merging contact, left unapplied for the driver).
@@ -143,7 +144,7 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
             ev_t, ev_code, ev_pver, ver, ncoll, heap, hkey, hpos, bnext, bprev, bhead, qi, qf,
             nl, nn, scratch, stamp, tag, gi, gf, head, nxt, prv, cellof,
             cstate, cint, cparams, tc_params, creport,
-            counters, accum, log_i, log_j, log_t, work, origin, t_end, budget):
+            counters, accum, log_i, log_j, log_t, work, origin, t_end, budget, events_end):
         n = pos.shape[0]
         nvec = work[0]
         p = work[1]
@@ -238,6 +239,8 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
                 k = i
             if collapsed:
                 return COLLAPSED
+            if counters[EVENTS] >= events_end:
+                return BUDGET
         return BUDGET
 
     return run

@@ -17,8 +17,8 @@ from ..predict import pair_times_with, refresh_time
 from ..resolvers import MERGE, merges
 from . import collapse
 from .base import Engine
-from .events import (BUDGET, COLLAPSED, COLLISIONS, DISSIPATED, EVENTS, INVALID, MERGED, REACHED,
-                     REFRESHES, VIRIAL, WALL_EVENTS, advance, contact_normal, normal_speed)
+from .events import (BUDGET, COLLAPSED, COLLISIONS, DISSIPATED, EVENTS, INVALID, MERGED, NO_END,
+                     REACHED, REFRESHES, VIRIAL, WALL_EVENTS, advance, contact_normal, normal_speed)
 
 
 class ReferenceEngine(Engine):
@@ -87,8 +87,9 @@ class ReferenceEngine(Engine):
             self._pair_events(p, [q for q in range(self.s.n) if q not in done])
 
     # -- dynamics --------------------------------------------------------------------------
-    def run(self, t_end, budget):
-        """Process events with ``t < t_end``, at most ``budget`` of any kind; returns a status."""
+    def run(self, t_end, budget, events_end=NO_END):
+        """Process events with ``t < t_end``, at most ``budget`` of any kind, until the count of
+        collisions and wall events reaches ``events_end``; returns a status."""
         s = self.s
         done = 0
         while done < budget:
@@ -118,6 +119,8 @@ class ReferenceEngine(Engine):
                 s.counters[REFRESHES] += 1
                 self._changed(i)
             done += 1
+            if s.counters[EVENTS] >= events_end:
+                return BUDGET
         return BUDGET
 
     def _collide(self, t, i, j):
