@@ -83,6 +83,7 @@ class Simulation:
         self.collapse_report = None
         self.gravity = Leapfrog(self.scene.gravity, self.system) if self.scene.gravity else None
         self.time = 0.0
+        self._keeps_anchors = True  # checkpoints carry anchors (not in files of older hsim)
         self.frame = 0
         self.status = "ready"
         self.wall_s = 0.0
@@ -143,8 +144,11 @@ class Simulation:
                 self.ids = ckpt["per_particle"]["id"][present]
                 pos, vel, rad, mass = (a[present] for a in (pos, vel, rad, mass))
                 spin = None if spin is None else spin[present]
-        return System.from_particles(sc.dimension, sc.box.kind, box, pos, vel, rad, mass,
-                                     e_wall=e_wall, spin=spin)
+        system = System.from_particles(sc.dimension, sc.box.kind, box, pos, vel, rad, mass,
+                                       e_wall=e_wall, spin=spin)
+        if ckpt is not None and "anchor" in ckpt["per_particle"]:  # older ones: anchors at pos
+            system.take_anchors(ckpt["per_particle"]["anchor"][self._present_rows(ckpt)])
+        return system
 
     def _collapse_rule(self, ckpt):
         """The scene's collapse handling, or None when it switches nothing on (no cost then).
@@ -282,10 +286,10 @@ class Simulation:
                 progress(self)
             if status == BUDGET:
                 if s.counters[EVENTS] >= budget_end:
-                    self._sync(self.engine.origin + float(s.tloc.max()))
+                    self._sync(self.engine.origin + float(s.tloc.max()), light=True)
                     return "max_events"
                 if s.counters[EVENTS] == before and t_sys == math.inf and self._free_flight():
-                    self._sync(self.engine.origin + float(s.tloc.max()))
+                    self._sync(self.engine.origin + float(s.tloc.max()), light=True)
                     return "free_flight"
                 self._check_stall(chunk, t_before)  # a whole chunk of events ran
                 continue
@@ -293,10 +297,10 @@ class Simulation:
                 self._kick(t_sys)
                 continue
             if t_sys == math.inf:  # REACHED at t = inf: no event is left, ever
-                self._sync(self.engine.origin + float(s.tloc.max(initial=0.0)))
+                self._sync(self.engine.origin + float(s.tloc.max(initial=0.0)), light=True)
                 return "free_flight"
             kick = "kick" in kinds
-            self._sync(t_sys, rebuild=not kick)
+            self._sync(t_sys, rebuild=not kick, light=not kick)
             if kick:
                 self.gravity.close_step(self._positions())
             self._system_event(kinds)
@@ -410,8 +414,13 @@ class Simulation:
                 "locked in contact (e.g. a ring or lattice at contact) pass velocities round "
                 "without time advancing. Start from a state with gaps, or use restitution < 1.")
 
-    def _sync(self, t_abs, rebuild=True):
-        self.engine.sync(t_abs, rebuild=rebuild)
+    def _sync(self, t_abs, rebuild=True, light=False):
+        """The engine's full ``sync`` at ``t_abs``, or its ``sync_light`` (anchors, cells and lists
+        kept): the state either leaves is all in a checkpoint, anchors included."""
+        if light:
+            self.engine.sync_light(t_abs)
+        else:
+            self.engine.sync(t_abs, rebuild=rebuild)
         self.time = t_abs
 
     def _next_system_event(self, t_end):
@@ -451,8 +460,11 @@ class Simulation:
             raise ValueError("output: the scene has no output section (give path and every)")
         s = self.system
         rows = self._rows
+        path = path or out.path
+        if resume:
+            self._keeps_anchors = _file_keeps_anchors(path)
         self._writer = H5MDWriter(
-            path or out.path, scene_yaml=self.scene.to_yaml(), dimension=s.dim,
+            path, scene_yaml=self.scene.to_yaml(), dimension=s.dim,
             box_kind=self.scene.box.kind,
             box_size=None if self.scene.box.kind == "open" else s.L,
             mass=rows(s.mass), radius=rows(s.rad), ids=rows(self.ids, -1),
@@ -502,8 +514,12 @@ class Simulation:
     def checkpoint(self):
         """The full state as a checkpoint dictionary (:mod:`hsim.io.checkpoint`).
 
-        Taken after a sync, so that ``Simulation.from_checkpoint`` continues bit for bit.
+        Taken after a sync, so that ``Simulation.from_checkpoint`` continues bit for bit. A file of
+        an older hsim has no anchors in its checkpoints: for it, a full sync re-anchors everyone
+        at the positions first, as the run resumed from it will start.
         """
+        if not self._keeps_anchors:
+            self._sync(self.time)
         s = self.system
         acc = {name: float(s.accum[k]) for k, name in enumerate(ACCUM_NAMES)}
         acc["energy_initial"] = float(self.energy_initial)
@@ -527,7 +543,11 @@ class Simulation:
         """Per-particle state beyond x, v, R, m that a resumed run needs (spin only if used)."""
         s = self.system
         rows = self._rows
+        # the anchors set the future refresh events (and so the round-off of the history): a
+        # resumed run takes them over, so that it continues after a light sync bit for bit
         arrays = {"ncoll": rows(s.ncoll, -1)}
+        if self._keeps_anchors:
+            arrays["anchor"] = rows(s.anchor.copy())
         if s.spin.shape[0]:
             arrays["spin"] = rows(s.spin.copy())
         if s.cstate.shape[0]:
@@ -603,3 +623,14 @@ def _frozen(a):
 def _yaml_mapping(text):
     import yaml
     return yaml.safe_load(text)
+
+
+def _file_keeps_anchors(path):
+    """Whether the checkpoints of the trajectory at ``path`` carry anchors (any but a file of an
+    hsim from before they did; a missing or unreadable file is the writer's to refuse)."""
+    from .io.checkpoint import GROUP, open_for_read
+    try:
+        with open_for_read(path) as f:
+            return GROUP not in f or "anchor" in f[GROUP]["per_particle"]
+    except (OSError, ValueError, KeyError):
+        return True

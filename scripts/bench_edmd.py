@@ -51,10 +51,10 @@ def point(n, eta, per_particle):
     sim.run(events=int(per_particle * n / 2))
     cpu = time.process_time() - cpu0
     coll = int(s.counters[COLLISIONS]) - c0
-    # the run ends in a sync (advance, re-anchor, rebuild the lists and the queue), timed again
-    # here on its own: a long run pays it only at frames and checkpoints
+    # the run ends in a sync (advance, predict afresh, refile the queue), timed again here on
+    # its own: a long run pays it only at frames and checkpoints
     cpu1 = time.process_time()
-    sim.engine.sync(sim.time)
+    sim.engine.sync_light(sim.time)
     sync_s = time.process_time() - cpu1
     t_obs = sim.time - t_start
     T = float(np.mean(s.mass[:, None] * s.vel ** 2))

@@ -67,6 +67,45 @@ def test_rebuilt_lists_are_exactly_the_all_pairs_neighbours(dim, kind, spread):
     assert engine_lists(eng) == all_pairs_lists(s)
 
 
+@pytest.mark.parametrize("dim, kind, spread", [(2, "walls", 0.4), (3, "periodic", 0.0)])
+def test_lists_stay_exact_through_light_syncs(dim, kind, spread):
+    """A light sync keeps anchors and lists: everyone is still within its skin of its anchor,
+    and the lists the refreshes kept are still exactly the criterion's."""
+    s = scene(dim, kind, 300, seed=7, spread=spread)
+    eng = FastEngine(s, Elastic())
+    for _ in range(5):
+        eng.run(np.inf, 4 * s.n)
+        eng.sync_light(eng.origin + float(s.tloc.max()))
+        assert not s.tloc.any()
+        d = np.linalg.norm(s.pos - s.anchor, axis=1) if kind != "periodic" else \
+            np.linalg.norm((s.pos - s.anchor + s.L / 2) % s.L - s.L / 2, axis=1)
+        assert np.all(d <= s.skin * (1 + 1e-12))
+        assert d.max() > 0.5 * s.skin.max()  # anchors were kept, not reset
+        assert engine_lists(eng) == all_pairs_lists(s)
+    assert s.counters[COLLISIONS] > s.n
+
+
+@pytest.mark.parametrize("dim, phis", [(2, (0.005, 0.05, 0.3, 0.7)), (3, (0.02, 0.1, 0.2, 0.3))])
+def test_the_skin_keeps_about_ten_neighbours_at_any_density(dim, phis):
+    """``choose_skin``: ``f = (10/φ)^{1/d}/2 − 1`` (at least SKIN) gives about ten neighbours in
+    a fluid, dilute to dense (measured 7.8–9.9); in 3D above η ≈ 0.35 the floor SKIN takes over."""
+    import hsim
+    from hsim.engine.system import SKIN
+    for phi in phis:
+        sim = hsim.Simulation({"dimension": dim, "box": {"kind": "periodic"},
+                               "particles": {"generate": {"n": 2000, "packing_fraction": phi,
+                                                          "temperature": 1.0, "seed": 3},
+                                             "radius": 0.5}, "run": {"until": 1e9}})
+        s = sim.system
+        f = s.skin[0] / 0.5
+        assert f == pytest.approx(max(SKIN, (10.0 / phi) ** (1 / dim) / 2 - 1), rel=1e-12)
+        sim.run(events=2 * s.n)  # a fluid, not the jiggled lattice the gas starts from
+        assert 7.0 < sim.engine.nn.mean() < 12.0, (phi, f, sim.engine.nn.mean())
+    one = System.from_particles(1, "periodic", [500.0], 10.0 * np.arange(50.0)[:, None],
+                                np.ones((50, 1)), np.full(50, 0.5), np.ones(50))
+    assert one.skin[0] == pytest.approx(0.4)  # 1D keeps 0.8 radii below φ = 0.3
+
+
 def test_small_periodic_box_lists_each_neighbour_once():
     # Three cells per axis: the scan around any cell covers the whole box, wrapped once.
     s = scene(3, "periodic", 40, seed=4, box=6.0)

@@ -124,6 +124,90 @@ def test_checkpoint_resume_without_output_is_bitwise_identical(make_gas, tmp_pat
     assert summary["energy_dissipated"] == one.summary()["energy_dissipated"]
 
 
+def test_checkpoint_after_a_light_sync_carries_the_anchors(make_gas, tmp_path):
+    """The end of a run keeps anchors and lists (a light sync); the checkpoint carries the
+    anchors, a resumed run takes them over, and one without them anchors at the positions."""
+    sim = hsim.Simulation(output_scene(make_gas, tmp_path / "unused.h5"))
+    sim.run(events=2000)
+    s = sim.system
+    assert not np.array_equal(s.anchor, s.pos)  # refreshes moved anchors; the sync kept them
+    ckpt = sim.checkpoint()
+    np.testing.assert_array_equal(ckpt["per_particle"]["anchor"], s.anchor)
+    sim.save_checkpoint(tmp_path / "a.ckpt")
+    resumed = hsim.Simulation.from_checkpoint(tmp_path / "a.ckpt")
+    np.testing.assert_array_equal(resumed.system.anchor, s.anchor)
+    np.testing.assert_array_equal(resumed.engine.nn, sim.engine.nn)
+
+    from hsim.io.checkpoint import save_checkpoint
+    del ckpt["per_particle"]["anchor"]  # as checkpoints written before anchors were kept
+    save_checkpoint(tmp_path / "old.ckpt", ckpt)
+    old = hsim.Simulation.from_checkpoint(tmp_path / "old.ckpt")
+    np.testing.assert_array_equal(old.system.anchor, old.system.pos)
+
+    far = s.anchor.copy()  # an anchor beyond the skin would let unlisted pairs touch unseen
+    far[7, 0] += 1.01 * s.skin[7] + np.linalg.norm(s.pos[7] - s.anchor[7])
+    ckpt["per_particle"]["anchor"] = far
+    save_checkpoint(tmp_path / "bad.ckpt", ckpt)
+    with pytest.raises(ValueError, match=r"per_particle/anchor: particle 7 is .* its skin"):
+        hsim.Simulation.from_checkpoint(tmp_path / "bad.ckpt")
+
+
+def test_a_trajectory_without_anchors_still_resumes_bit_for_bit(make_gas, tmp_path):
+    """A file of an older hsim (checkpoints without anchors, written as it did: after a full
+    sync) is continued the same way: cut and resumed at t = 3, it ends as run straight on."""
+    import shutil
+    legacy = hsim.Simulation(output_scene(make_gas, tmp_path / "legacy.h5"))
+    legacy._keeps_anchors = False  # write as an hsim from before checkpoints carried them
+    legacy.attach_output()
+    assert legacy.run(until=2.0) == "completed"
+    legacy.close()
+    shutil.copy(tmp_path / "legacy.h5", tmp_path / "cut.h5")
+    for name, stops in (("legacy.h5", (4.0,)), ("cut.h5", (3.0, 4.0))):
+        for until in stops:
+            sim = hsim.Simulation.from_checkpoint(tmp_path / name)
+            sim.attach_output(tmp_path / name, resume=True)
+            assert sim.run(until=until) == "completed"
+            sim.close()
+    straight, cut = read_trajectory(tmp_path / "legacy.h5"), read_trajectory(tmp_path / "cut.h5")
+    assert len(straight["time"]) == 9 and straight["time"][-1] == 4.0
+    for key in ("time", "position", "velocity"):
+        assert np.array_equal(straight[key], cut[key]), key
+    from hsim.io.checkpoint import load_checkpoint
+    assert "anchor" not in load_checkpoint(tmp_path / "cut.h5")["per_particle"]
+
+
+def test_many_short_runs_agree_with_the_reference_engine(make_gas):
+    """Forty runs of 250 events each end in forty light syncs, which keep the fast engine's
+    anchors and lists; both engines still take the same collisions at the same times."""
+    scene = make_gas(3, "periodic", "restitution", n=60, seed=5, e=0.9)
+    logs = {}
+    for engine in ("fast", "reference"):
+        sim = hsim.Simulation(scene, engine=engine, log_capacity=10**4)
+        for _ in range(40):
+            assert sim.run(events=250) == "max_events"
+        assert sim.system.counters[0] == 10**4
+        logs[engine] = sim.collision_log
+    assert [c[:2] for c in logs["fast"]] == [c[:2] for c in logs["reference"]]
+    np.testing.assert_allclose([c[2] for c in logs["fast"]], [c[2] for c in logs["reference"]],
+                               rtol=1e-9, atol=0)
+
+
+def test_an_event_budget_is_one_loop_call_where_refreshes_dominate(make_gas, monkeypatch):
+    """A dilute gas refreshes lists far more often than it collides; run(events=k) still stops
+    on its k-th event in one call of the loop (the loop counts), not one call per few events."""
+    scene = make_gas(2, "periodic", "elastic", n=100, seed=2, phi=0.002)
+    sim = hsim.Simulation(scene)
+    calls = []
+    run = sim.engine.run
+    monkeypatch.setattr(sim.engine, "run", lambda *a: calls.append(a) or run(*a))
+    for k in range(1, 6):
+        assert sim.run(events=50) == "max_events"
+        assert sim.system.counters[0] == 50 * k
+    counters = sim.diagnostics()
+    assert counters["refreshes"] > 3 * counters["events"]
+    assert len(calls) == 5
+
+
 @pytest.mark.parametrize("engine", ["fast", "reference"])
 def test_resume_through_the_h5md_file_rewrites_the_same_trajectory(make_gas, tmp_path, engine):
     whole = hsim.Simulation(output_scene(make_gas, tmp_path / "whole.h5"), engine=engine)

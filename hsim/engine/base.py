@@ -24,6 +24,17 @@ class Engine:
         if rebuild:
             self.rebuild()
 
+    def sync_light(self, t_abs):
+        """Advance everyone to ``t_abs``, make it the origin and predict afresh, keeping anchors,
+        cells and neighbour lists (valid: no one is further than its skin from its anchor).
+
+        The sync of frames, checkpoints and the ends of runs: a full :meth:`sync` would also
+        rebuild every list (two thirds of its cost at N = 10^6). Checkpoints carry the anchors,
+        so a run resumed from one continues exactly as this one does.
+        """
+        self.rebase(t_abs)
+        self.repredict()
+
     def rebase(self, t_abs):
         """Advance everyone to ``t_abs`` and make it the origin, keeping anchors and lists.
 

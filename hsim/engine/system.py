@@ -7,8 +7,9 @@ from ..boundary import KINDS, OPEN, PERIODIC
 from .collapse import new_state
 from .events import ACCUM_NAMES, COUNTER_NAMES, positions_at
 
-SKIN = 0.5  # refresh when a particle has moved SKIN radii: neighbour shell 1.5 (R_i + R_j)
-DILUTE_SKIN = 0.8  # at packing fractions below 0.3 refreshes dominate; a wider shell pays (bench)
+SKIN = 0.5  # the least refresh distance, in radii: neighbour shell 1.5 (R_i + R_j)
+NEIGHBOURS = 10.0  # below the density where SKIN gives this many neighbours, widen the shell
+DILUTE_SKIN = 0.8  # 1D only: at packing fractions below 0.3, a wider shell pays (bench)
 
 
 @dataclass
@@ -71,6 +72,29 @@ class System:
         if self.cstate is None:
             self.cstate, self.cint = new_state(n, 0)
 
+    def take_anchors(self, anchor):
+        """Set the anchors (from a checkpoint); each must lie within its skin of its position.
+
+        A refresh event comes before a particle strays ``skin`` from its anchor, so a valid
+        state never has one further (beyond round-off); one that does would let unlisted pairs
+        touch unseen, so it is refused, naming the particle.
+        """
+        anchor = np.asarray(anchor, dtype=np.float64)
+        if anchor.shape != self.anchor.shape:
+            raise ValueError(f"checkpoint per_particle/anchor: shape {anchor.shape}, expected "
+                             f"{self.anchor.shape}")
+        d = anchor - self.pos
+        if self.bc == PERIODIC:
+            d -= self.L * np.round(d / self.L)
+        dist = np.sqrt(np.sum(d * d, axis=1))
+        bad = np.flatnonzero(~(dist <= self.skin * (1.0 + 1e-9) + 1e-12 * self.rad))
+        if bad.size:
+            k = int(bad[0])
+            raise ValueError(f"checkpoint per_particle/anchor: particle {k} is {dist[k]:.6g} from "
+                             f"its anchor; expected at most its skin {self.skin[k]:.6g} (a damaged "
+                             "or edited checkpoint)")
+        self.anchor[:] = anchor
+
     def enable_collapse(self, mode):
         """Allocate the per-particle collapse bookkeeping for a non-zero collapse ``mode``."""
         self.cstate, self.cint = new_state(self.n, mode)
@@ -119,7 +143,16 @@ def packing_fraction(rad, L):
 
 
 def choose_skin(rad, L, bc):
-    """Refresh distance per particle, ``SKIN·R_i`` (wider when dilute), shrunk for small boxes.
+    """Refresh distance per particle, ``f·R_i``, shrunk for small boxes.
+
+    In a bounded box of packing fraction φ, ``i`` lists the anchors within about ``2R(1 + f)``:
+    ``φ (2(1 + f))^d`` of them. In 2D and 3D ``f = (NEIGHBOURS/φ)^{1/d}/2 − 1``, at least
+    ``SKIN``, keeps that near ten: a narrow shell in a dilute gas costs a refresh (a cell scan)
+    per ``f R`` of flight, 135 per collision at φ = 0.01 in 2D with ``f = 0.8``. Measured at
+    N = 10^4 (elastic, periodic), the best rates came at 6–12 neighbours from φ = 0.01 to 0.45
+    in 2D and 0.02 to 0.2 in 3D, where this rule gains up to 8× (2D, φ = 0.01) over ``f = 0.8``,
+    and ``SKIN`` is the measured best at η = 0.4–0.5 in 3D. Open boxes take ``SKIN``; a 1D
+    particle only ever meets its two neighbours on the line, and keeps the old 0.5/0.8 rule.
 
     The minimum image taken at prediction time is the colliding image only while
     ``2 R_max + 4 skin_max < L/2`` (REFERENCE.md §1 on images); the scene schema refuses boxes
@@ -129,8 +162,12 @@ def choose_skin(rad, L, bc):
     if rad.size == 0:
         return np.zeros(0)
     f = SKIN
-    if bc != OPEN and packing_fraction(rad, L) < 0.3:
-        f = DILUTE_SKIN
+    if bc != OPEN:
+        phi = packing_fraction(rad, L)
+        if len(L) == 1:
+            f = DILUTE_SKIN if phi < 0.3 else SKIN
+        elif phi > 0.0:
+            f = max(SKIN, (NEIGHBOURS / phi) ** (1.0 / len(L)) / 2.0 - 1.0)
     if bc == PERIODIC:
         rmax = rad.max()
         f = min(f, 0.9 * (L.min() / 2 - 2 * rmax) / (4 * rmax))
