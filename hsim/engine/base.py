@@ -28,9 +28,9 @@ class Engine:
         """Advance everyone to ``t_abs``, make it the origin and predict afresh, keeping anchors,
         cells and neighbour lists (valid: no one is further than its skin from its anchor).
 
-        The sync of frames, checkpoints and the ends of runs: a full :meth:`sync` would also
-        rebuild every list (two thirds of its cost at N = 10^6). Checkpoints carry the anchors,
-        so a run resumed from one continues exactly as this one does.
+        The sync at the end of a run: a full :meth:`sync` would also rebuild every list (two
+        thirds of its cost at N = 10^6), which a run stepped in small pieces pays again and
+        again. Checkpoints carry the anchors, so a run resumed from one continues exactly.
         """
         self.rebase(t_abs)
         self.repredict()

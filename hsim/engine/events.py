@@ -64,8 +64,8 @@ def normal_speed(j, vel, n, dim):
 def sync_all(t, pos, vel, tloc, anchor, L, dim, bc):
     """Advance every particle to ``t``, re-base the time origin there and re-anchor everyone.
 
-    The full sync (before a rebuild: a kick on a frame, a merge, a collapse); frames,
-    checkpoints and the ends of runs take the light one, :func:`rebase_all`.
+    The full sync, before a rebuild: at frames and checkpoints (fresh anchors spare refreshes
+    for a while), merges and collapses; the end of a run takes the light one, :func:`rebase_all`.
     """
     for i in range(pos.shape[0]):
         advance(i, t, pos, vel, tloc, L, dim, bc)
@@ -78,8 +78,8 @@ def sync_all(t, pos, vel, tloc, anchor, L, dim, bc):
 def rebase_all(t, pos, vel, tloc, L, dim, bc):
     """Advance every particle to ``t`` and re-base the time origin there, keeping the anchors.
 
-    The light sync (frames, checkpoints, ends of runs, gravity kicks): neighbour lists stay
-    valid (everyone is still within its skin of its anchor), so only the predictions are redone.
+    The light sync (ends of runs, gravity kicks): neighbour lists stay valid (everyone is
+    still within its skin of its anchor), so only the predictions are redone.
     """
     for i in range(pos.shape[0]):
         advance(i, t, pos, vel, tloc, L, dim, bc)
