@@ -88,7 +88,7 @@ def test_lists_stay_exact_through_light_syncs(dim, kind, spread):
 @pytest.mark.parametrize("dim, phis", [(2, (0.005, 0.05, 0.3, 0.7)), (3, (0.02, 0.1, 0.2, 0.3))])
 def test_the_skin_keeps_about_ten_neighbours_at_any_density(dim, phis):
     """``choose_skin``: ``f = (10/φ)^{1/d}/2 − 1`` (at least SKIN) gives about ten neighbours in
-    a fluid, dilute to dense (measured 7.8–9.9); in 3D above η ≈ 0.35 the floor SKIN takes over."""
+    a fluid, dilute to dense (measured 7.8–9.9); in 3D above η ≈ 0.3 the floor SKIN takes over."""
     import hsim
     from hsim.engine.system import SKIN
     for phi in phis:

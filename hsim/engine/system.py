@@ -7,9 +7,10 @@ from ..boundary import KINDS, OPEN, PERIODIC
 from .collapse import new_state
 from .events import ACCUM_NAMES, COUNTER_NAMES, positions_at
 
-SKIN = 0.5  # the least refresh distance, in radii: neighbour shell 1.5 (R_i + R_j)
+SKIN = 0.6  # the least refresh distance, in radii (2D, 3D): neighbour shell 1.6 (R_i + R_j)
 NEIGHBOURS = 10.0  # below the density where SKIN gives this many neighbours, widen the shell
-DILUTE_SKIN = 0.8  # 1D only: at packing fractions below 0.3, a wider shell pays (bench)
+OPEN_SKIN = 0.5  # open boxes and 1D lines (in 1D, DILUTE_SKIN below φ = 0.3)
+DILUTE_SKIN = 0.8
 
 
 @dataclass
@@ -150,9 +151,15 @@ def choose_skin(rad, L, bc):
     ``SKIN``, keeps that near ten: a narrow shell in a dilute gas costs a refresh (a cell scan)
     per ``f R`` of flight, 135 per collision at φ = 0.01 in 2D with ``f = 0.8``. Measured at
     N = 10^4 (elastic, periodic), the best rates came at 6–12 neighbours from φ = 0.01 to 0.45
-    in 2D and 0.02 to 0.2 in 3D, where this rule gains up to 8× (2D, φ = 0.01) over ``f = 0.8``,
-    and ``SKIN`` is the measured best at η = 0.4–0.5 in 3D. Open boxes take ``SKIN``; a 1D
-    particle only ever meets its two neighbours on the line, and keeps the old 0.5/0.8 rule.
+    in 2D and 0.02 to 0.2 in 3D, where this rule gains up to 8× (2D, φ = 0.01) over ``f = 0.8``.
+    The floor ``SKIN`` is set at η = 0.4–0.5 in 3D, in steady state: 0.6 against 0.5 gave
+    +2–7 % at N = 10^4 (η = 0.4), +2.3 % at 10^5, none at 10^4 (η = 0.5), and 0.7 +11 % at 10^6,
+    where a refresh (a scan of random memory) costs ~5 µs, but −3 % at 10^4 (η = 0.5). Open
+    boxes keep ``OPEN_SKIN``; a 1D particle only ever meets its two neighbours on the line, and
+    keeps its old rule. (The refreshes set where a pair's last prediction is made, and at grazing
+    incidence the root's discriminant cancels there: 0.6 instead of 0.5 in open boxes moved the
+    extreme tests' contact times by 1e-11 and the three-ball collapse time by 3e-8, past their
+    tolerances, so the open and 1D values stay the ones those tests were measured with.)
 
     The minimum image taken at prediction time is the colliding image only while
     ``2 R_max + 4 skin_max < L/2`` (REFERENCE.md §1 on images); the scene schema refuses boxes
@@ -161,11 +168,11 @@ def choose_skin(rad, L, bc):
     rad = np.asarray(rad, float)
     if rad.size == 0:
         return np.zeros(0)
-    f = SKIN
+    f = OPEN_SKIN
     if bc != OPEN:
         phi = packing_fraction(rad, L)
         if len(L) == 1:
-            f = DILUTE_SKIN if phi < 0.3 else SKIN
+            f = DILUTE_SKIN if phi < 0.3 else OPEN_SKIN
         elif phi > 0.0:
             f = max(SKIN, (NEIGHBOURS / phi) ** (1.0 / len(L)) / 2.0 - 1.0)
     if bc == PERIODIC:
