@@ -369,6 +369,30 @@ def test_recover_makes_a_killed_file_readable_by_any_hdf5_reader(tmp_path):
     assert recover(path) is False
 
 
+def test_a_killed_file_with_a_corrupt_object_header_fails_fast(tmp_path):
+    """A kill once left a dataset's object header with a bad checksum. An SWMR reader retries
+    such metadata (a live writer may be rewriting it), by default up to an hour; hsim's gives up
+    after ~1 s with HDF5's "incorrect metadata checksum" error."""
+    path = tmp_path / "killed.h5"
+    child = _spawn("selfkill", path)
+    child.communicate()
+    assert child.returncode == -signal.SIGKILL
+    with open_for_read(path) as f:
+        name = "observables/" + sorted(f["observables"])[0] + "/value"
+        addr = h5py.h5o.get_info(f[name].id).addr
+    with open(path, "r+b") as f:  # one byte inside the header's checksummed chunk
+        f.seek(addr + 24)
+        byte = f.read(1)
+        f.seek(addr + 24)
+        f.write(bytes([byte[0] ^ 0xFF]))
+    probe = ("import sys; from hsim.io import read_trajectory\n"
+             "try:\n    read_trajectory(sys.argv[1])\n"
+             "except KeyError as e:\n    print(e)")
+    out = subprocess.run([sys.executable, "-c", probe, str(path)], capture_output=True,
+                         text=True, timeout=120, cwd=os.path.dirname(os.path.dirname(__file__)))
+    assert "incorrect metadata checksum" in out.stdout, out.stderr[-2000:]
+
+
 def _set_stale_end_of_file_address(path):
     """Flag the file as open and halve its end-of-file address, as a superblock that a kill
     left behind the metadata flushed after it looks (8-byte addresses, no user block)."""

@@ -32,6 +32,7 @@ The module also holds the file access shared by all hsim HDF5 files: :func:`open
 """
 from __future__ import annotations
 
+import functools
 import os
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
@@ -333,9 +334,50 @@ def open_for_read(path: str | os.PathLike) -> h5py.File:
                              f"superblock records ({plain_error}); it was cut short and "
                              "cannot be read") from None
         try:
-            return h5py.File(path, "r", swmr=True)
+            return _swmr_read(path)
         except OSError:
             raise plain_error from None
+
+
+SWMR_READ_ATTEMPTS = 30  # HDF5 sleeps 1 ns, 2 ns, … between them: ~1 s in all, not its hour
+
+
+def _swmr_read(path: str | os.PathLike) -> h5py.File:
+    """Open ``path`` as an SWMR reader that gives up on a bad metadata checksum after ~1 s.
+
+    A reader retries metadata whose checksum fails, as a live writer may be rewriting it; HDF5's
+    default of 100 attempts, each sleeping twice as long as the last, waits up to an hour. A
+    killed writer can leave such a block for good (seen once: a dataset's object header), so the
+    read would hang. With ``SWMR_READ_ATTEMPTS`` it fails in ~1 s, naming the bad checksum.
+    """
+    fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
+    setter = _read_attempts_setter()
+    if setter is not None:
+        setter(fapl.id, SWMR_READ_ATTEMPTS)
+    fid = h5py.h5f.open(os.fsencode(path), h5py.h5f.ACC_RDONLY | h5py.h5f.ACC_SWMR_READ,
+                        fapl=fapl)
+    return h5py.File(fid)
+
+
+@functools.cache
+def _read_attempts_setter():
+    """``H5Pset_metadata_read_attempts`` of the HDF5 library h5py has loaded (h5py does not wrap
+    it), or None where that library cannot be found (the default attempts then stand)."""
+    import ctypes
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = {line.split()[-1] for line in maps if "libhdf5" in line and "_hl" not in line}
+    except OSError:
+        return None
+    for lib in sorted(p for p in paths if os.path.isabs(p)):
+        try:
+            fn = ctypes.CDLL(lib).H5Pset_metadata_read_attempts
+        except (OSError, AttributeError):
+            continue
+        fn.argtypes = [ctypes.c_int64, ctypes.c_uint]
+        fn.restype = ctypes.c_int
+        return fn
+    return None
 
 
 def _writer_flagged(path: str | os.PathLike) -> bool:
