@@ -137,21 +137,12 @@ def morton_order(position: np.ndarray, box: np.ndarray | None = None,
     The points lie in ``[0, box)`` (``None``: in their bounding box). Each coordinate is cut
     into ``2^bits`` bins and the bin numbers' bits are interleaved (Morton 1966), so points
     close in space get close keys. Numbering a gas this way keeps a particle's neighbours close
-    in memory, which the event loop's cache likes (+7–9 % at N = 10^5 in
-    ``scripts/bench_edmd.py``). Ties keep their order (stable sort).
+    in memory, which the event loop's cache likes (:mod:`hsim.engine.order`, which computes
+    the keys; the fast engine keeps its records in this order). Ties keep their order (stable
+    sort).
     """
-    n, d = position.shape
-    if box is None:
-        lo = position.min(axis=0) if n else np.zeros(d)
-        position = position - lo
-        box = (position.max(axis=0) if n else np.zeros(d)) * (1.0 + 1e-12) + 1e-300
-    scale = (1 << bits) / np.asarray(box, dtype=np.float64)
-    q = np.clip(np.floor(position * scale), 0, (1 << bits) - 1).astype(np.uint64)
-    key = np.zeros(n, np.uint64)
-    for b in range(bits):
-        for k in range(d):
-            key |= ((q[:, k] >> np.uint64(b)) & np.uint64(1)) << np.uint64(b * d + k)
-    return np.argsort(key, kind="stable")
+    from hsim.engine.order import morton_order as order
+    return order(position, box, bits)
 
 
 def _check_arguments(n, phi, temperature, radius, mass, dimension, box_kind) -> None:
@@ -380,7 +371,9 @@ def engine_melt(dimension: int, box_kind: str, collisions_per_particle: int) -> 
         system = System.from_particles(dimension, box_kind, box_size, position, velocity,
                                        radius, mass)
         del position, velocity  # copied: a caller that handed them over frees them here
-        engine = FastEngine(system, Elastic())
+        # rows as handed in: a jiggled lattice may start with spheres touching, whose
+        # simultaneous contacts go to the lower row, so a sort would change the gas a seed gives
+        engine = FastEngine(system, Elastic(), rows="fixed")
         target = collisions_per_particle * system.n // 2  # each collision counts for two
         while system.counters[COLLISIONS] < target:
             engine.run(np.inf, 10 * system.n)

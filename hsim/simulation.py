@@ -47,9 +47,11 @@ class Simulation:
     the model named in ``collisions`` (e.g. a :class:`~hsim.resolvers.UserKernel`);
     ``log_capacity`` records the first collisions as ``(i, j, t)`` in :attr:`collision_log`.
 
-    With ``collisions.model: merge`` the number of particles falls as spheres merge
-    (:mod:`hsim.merge`); :attr:`ids` holds the original index of each current particle, and
-    frames and checkpoints keep one row per original particle (id −1 once merged away).
+    :attr:`ids` holds the original index of the particle in each row of :attr:`system`: the
+    fast engine keeps its rows in spatial order (:mod:`hsim.engine.order`), and with
+    ``collisions.model: merge`` the number of particles falls as spheres merge
+    (:mod:`hsim.merge`). :attr:`state`, frames, checkpoints and the collision log are by id, one
+    row per original particle in frames and checkpoints (id −1 once merged away).
     """
 
     def __new__(cls, scene=None, **kwargs):
@@ -78,12 +80,14 @@ class Simulation:
             raise ValueError(f"engine: got {name!r}; expected one of {', '.join(ENGINES)}")
         self.engine_name = name
         self.collapse = self._collapse_rule(_checkpoint)
+        self._resume_order(_checkpoint)
         self.engine = ENGINES[name](self.system, self.resolver, log_capacity=log_capacity,
-                                    collapse=self.collapse)
+                                    collapse=self.collapse, rows=self._rows_rule(_checkpoint))
         self.collapse_report = None
         self.gravity = Leapfrog(self.scene.gravity, self.system) if self.scene.gravity else None
         self.time = 0.0
         self._keeps_anchors = True  # checkpoints carry anchors (not in files of older hsim)
+        self._keeps_order = True  # ... and the engine's row order (idem)
         self.frame = 0
         self.status = "ready"
         self.wall_s = 0.0
@@ -103,6 +107,14 @@ class Simulation:
         if cfg["model"] == "merge" and self.scene.gravity is not None:
             cfg["G"] = self.scene.gravity.G
         return cfg
+
+    def _rows_rule(self, ckpt):
+        """How the fast engine orders its rows (:class:`~hsim.engine.fast.FastEngine`): sorted,
+        but a resumed run starts in its checkpoint's order, and merging spheres keep theirs by
+        id (a merger takes the lowest id and sums its members in id order)."""
+        if self.merges:
+            return "fixed"
+        return "sort" if ckpt is None else "kept"
 
     @property
     def merges(self):
@@ -131,24 +143,40 @@ class Simulation:
             if self.resolver.needs_spin:
                 spin = np.zeros((len(pos), 3))
             self.n_initial = len(pos)
-            self.ids = np.arange(len(pos))
+            ids = None
         else:
             pos, vel, rad, mass = (ckpt[k] for k in ("position", "velocity", "radius", "mass"))
             box = None if sc.box.kind == "open" else np.asarray(sc.box.size, float)
             if self.resolver.needs_spin:
                 spin = ckpt["per_particle"]["spin"]
             self.n_initial = len(pos)
-            self.ids = np.arange(len(pos))
+            ids = None
             if "id" in ckpt["per_particle"]:  # merging scenes: rows of merged-away spheres
                 present = ckpt["per_particle"]["id"] >= 0
-                self.ids = ckpt["per_particle"]["id"][present]
+                ids = ckpt["per_particle"]["id"][present]
                 pos, vel, rad, mass = (a[present] for a in (pos, vel, rad, mass))
                 spin = None if spin is None else spin[present]
         system = System.from_particles(sc.dimension, sc.box.kind, box, pos, vel, rad, mass,
                                        e_wall=e_wall, spin=spin)
+        if ids is not None:
+            system.ids[:] = ids
         if ckpt is not None and "anchor" in ckpt["per_particle"]:  # older ones: anchors at pos
             system.take_anchors(ckpt["per_particle"]["anchor"][self._present_rows(ckpt)])
+        if ckpt is not None:
+            system.ncoll[:] = ckpt["per_particle"]["ncoll"][self._present_rows(ckpt)]
         return system
+
+    def _resume_order(self, ckpt):
+        """Put the rows, all restored by id, into the engine order the checkpoint kept (files of
+        an older hsim kept none: rows by id, as that hsim had them)."""
+        if ckpt is not None and "engine_row" in ckpt["per_particle"]:
+            self.system.permute(_engine_order(ckpt["per_particle"]["engine_row"]
+                                              [self._present_rows(ckpt)]))
+
+    @property
+    def ids(self):
+        """The original index of the particle in each row of :attr:`system`."""
+        return self.system.ids
 
     def _collapse_rule(self, ckpt):
         """The scene's collapse handling, or None when it switches nothing on (no cost then).
@@ -184,7 +212,6 @@ class Simulation:
             s.counters[k] = ckpt["counters"][name]
         for k, name in enumerate(ACCUM_NAMES):
             s.accum[k] = ckpt["accumulators"][name]
-        s.ncoll[:] = ckpt["per_particle"]["ncoll"][self._present_rows(ckpt)]
         acc = ckpt["accumulators"]
         self.energy_initial = acc["energy_initial"]
         self.momentum_initial = np.array([acc[f"momentum_initial_{k}"] for k in range(s.dim)])
@@ -192,25 +219,30 @@ class Simulation:
         self.time = float(ckpt["time"])
         self.frame = int(ckpt["step"])
         self.engine.origin = self.time
+        self.engine.sorted_at = int(acc.get("sorted_at", s.counters[COLLISIONS]))
         if self.gravity is not None:
             self.gravity.restore(acc)
 
     # -- state -------------------------------------------------------------------------------
     @property
     def state(self):
-        """Read-only views of the current particle state (positions at :attr:`time`).
+        """Read-only arrays of the current particle state (positions at :attr:`time`), by id.
 
-        ``id`` is each particle's index in the initial state (they differ once spheres merge).
+        ``id`` is each particle's index in the initial state: row ``k`` is particle ``k`` unless
+        spheres merged, and then the rows are the particles left, in increasing id.
         """
         s = self.system
         arrays = {"position": s.positions_at(self.time - self.engine.origin),
                   "velocity": s.vel, "radius": s.rad, "mass": s.mass, "collisions": s.ncoll,
-                  "id": self.ids}
+                  "id": s.ids}
+        if not s.identity_order:
+            by_id = np.argsort(s.ids, kind="stable")
+            arrays = {k: v[by_id] for k, v in arrays.items()}
         return {k: _frozen(v) for k, v in arrays.items()}
 
     @property
     def collision_log(self):
-        """The first ``log_capacity`` collisions as ``(i, j, t)`` with ``i < j``."""
+        """The first ``log_capacity`` collisions as ``(i, j, t)``: particle ids ``i < j``."""
         return self.engine.log
 
     def diagnostics(self):
@@ -357,14 +389,13 @@ class Simulation:
             cint[np.searchsorted(keep, first)] = 0
         new = System(dim=s.dim, bc=s.bc, L=s.L, pos=s.pos[keep], vel=s.vel[keep],
                      rad=s.rad[keep], mass=s.mass[keep], e_wall=s.e_wall, spin=s.spin[keep],
-                     ncoll=s.ncoll[keep], cstate=cstate, cint=cint, counters=s.counters,
-                     accum=s.accum)
-        self.ids = self.ids[keep]
+                     ncoll=s.ncoll[keep], cstate=cstate, cint=cint, ids=s.ids[keep],
+                     counters=s.counters, accum=s.accum)
         old = self.engine
         self.system = new
         self.engine = ENGINES[self.engine_name](new, self.resolver,
                                                 log_capacity=self.log_capacity,
-                                                collapse=self.collapse)
+                                                collapse=self.collapse, rows="fixed")
         self.engine.origin = old.origin
         self.engine.inherit_log(old)
         if self.gravity is not None:
@@ -373,7 +404,11 @@ class Simulation:
     def _collapsed(self):
         """Sync at the collapse, keep its report; raise under ``collapse.action: error``."""
         s = self.system
-        self.collapse_report = self.collapse.report(s, self.engine.origin)
+        report = self.collapse.report(s, self.engine.origin)
+        for key in ("trigger", "partner"):  # rows, named by id
+            report[key] = int(s.ids[report[key]])
+        report["particles"] = sorted(int(s.ids[k]) for k in report["particles"])
+        self.collapse_report = report
         self._sync(self.collapse_report["time"])
         if self.collapse.action == "error":
             self.status = "collapsed"
@@ -465,7 +500,10 @@ class Simulation:
         rows = self._rows
         path = path or out.path
         if resume:
-            self._keeps_anchors = _file_keeps_anchors(path)
+            self._keeps_anchors = _file_keeps(path, "anchor")
+            self._keeps_order = _file_keeps(path, "engine_row")
+            if not self._keeps_order:
+                self.engine.pin_order()
         self._writer = H5MDWriter(
             path, scene_yaml=self.scene.to_yaml(), dimension=s.dim,
             box_kind=self.scene.box.kind,
@@ -502,12 +540,10 @@ class Simulation:
                                  rows(st["velocity"]), obs, per_frame)
 
     def _rows(self, a, fill=np.nan):
-        """Per-particle ``a`` in one row per original particle (``fill`` for merged-away ones).
-
-        Row ``k`` is the particle of id ``k``; without merging that is ``a`` itself.
-        """
+        """Per-particle ``a`` (by row) in one row per original particle, row ``k`` for id ``k``
+        (``fill`` for merged-away ones); ``a`` itself while each row holds its own id."""
         a = np.asarray(a)
-        if not self.merges:
+        if not self.merges and self.system.identity_order:
             return a
         out = np.full((self.n_initial, *a.shape[1:]), fill,
                       dtype=np.int64 if isinstance(fill, int) else np.float64)
@@ -528,6 +564,8 @@ class Simulation:
         acc["energy_initial"] = float(self.energy_initial)
         acc.update({f"momentum_initial_{k}": float(v) for k, v in enumerate(self.momentum_initial)})
         acc["wall_s"], acc["cpu_s"] = float(self.wall_s), float(self.cpu_s)
+        if self._keeps_order:
+            acc["sorted_at"] = float(self.engine.sorted_at)
         if self.gravity is not None:
             acc.update(self.gravity.state())
         rows = self._rows
@@ -558,6 +596,8 @@ class Simulation:
             arrays["collapse_counts"] = rows(s.cint, -1)
         if self.merges:
             arrays["id"] = rows(self.ids, -1)
+        if self._keeps_order:  # the row order decides ties of simultaneous events
+            arrays["engine_row"] = rows(np.arange(s.n), -1)
         return arrays
 
     def save_checkpoint(self, path):
@@ -628,12 +668,23 @@ def _yaml_mapping(text):
     return yaml.safe_load(text)
 
 
-def _file_keeps_anchors(path):
-    """Whether the checkpoints of the trajectory at ``path`` carry anchors (any but a file of an
-    hsim from before they did; a missing or unreadable file is the writer's to refuse)."""
+def _file_keeps(path, name):
+    """Whether the checkpoints of the trajectory at ``path`` carry the per-particle ``name``
+    (``anchor``, ``engine_row``: any but a file of an hsim from before they did; a missing or
+    unreadable file is the writer's to refuse)."""
     from .io.checkpoint import GROUP, open_for_read
     try:
         with open_for_read(path) as f:
-            return GROUP not in f or "anchor" in f[GROUP]["per_particle"]
+            return GROUP not in f or name in f[GROUP]["per_particle"]
     except (OSError, ValueError, KeyError):
         return True
+
+
+def _engine_order(engine_row):
+    """The permutation that puts the particles of a checkpoint (by id) into their engine rows."""
+    engine_row = np.asarray(engine_row, dtype=np.int64)
+    n = len(engine_row)
+    if not np.array_equal(np.sort(engine_row), np.arange(n)):
+        raise ValueError(f"checkpoint per_particle/engine_row: got {engine_row[:8].tolist()}...; "
+                         f"expected a permutation of 0..{n - 1} (a damaged or edited checkpoint)")
+    return np.argsort(engine_row)

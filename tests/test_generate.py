@@ -227,7 +227,11 @@ def test_the_melt_holds_no_second_copy_of_the_gas():
     from hsim.generate import engine_melt
     from hsim.resolvers import Elastic
     n = 20_000
+    from hsim.engine.order import system_order
+    # compile first: the melt's kernels, and the fast engine's sort (from SORT_MIN spheres on)
     random_gas(500, 0.5, 1.0, 0.5, 1.0, 3, "periodic", seed=1, melt=engine_melt(3, "periodic", 2))
+    system_order(System.from_particles(3, "periodic", [4.0] * 3, np.ones((2, 3)), np.ones((2, 3)),
+                                       np.full(2, 0.5), np.ones(2)))
     tracemalloc.start()
     try:
         x, v, box = random_gas(n, 0.5, 1.0, 0.5, 1.0, 3, "periodic", seed=1,

@@ -10,6 +10,11 @@ class Engine:
     """
 
     origin = 0.0
+    sorts = False  # the fast engine keeps its rows in spatial order; the reference, by id
+    sorted_at = 0  # collisions at the last sort
+
+    def pin_order(self):
+        """Keep the rows by id from now on (rows that never move already are)."""
 
     def sync(self, t_abs, rebuild=True):
         """Advance everyone to absolute time ``t_abs``, make it the time origin, predict afresh.

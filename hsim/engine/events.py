@@ -61,6 +61,20 @@ def normal_speed(j, vel, n, dim):
 
 
 @njit(cache=True)
+def virial(a, b, r, va, vb, vel, mass, n, dim):
+    """The collision virial ``r |Δp_n|`` of a contact at distance ``r`` along ``n`` (from ``a``
+    to ``b``), whose normal speeds were ``va`` and ``vb`` before: ``r (m_b Δv_b − m_a Δv_a)·n/2``.
+
+    Both halves are the same momentum; taking both makes the bits symmetric in ``a`` and ``b``
+    (swapping them negates ``n`` and both differences exactly), so the fast engine's row order,
+    which decides which particle is ``a``, does not reach the pressure.
+    """
+    db = normal_speed(b, vel, n, dim) - vb
+    da = normal_speed(a, vel, n, dim) - va
+    return 0.5 * r * (mass[b] * db - mass[a] * da)
+
+
+@njit(cache=True)
 def anchor_point(i, t, pos, vel, tloc, skin, lead, L, dim, bc, p):
     """Where particle ``i`` is re-anchored at time ``t``: ``lead·skin_i`` ahead of its position
     along its velocity, into ``p``.

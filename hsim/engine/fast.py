@@ -2,13 +2,21 @@
 
 It owns the event, queue and neighbour-search arrays, sizes the cell grid, grows the neighbour
 lists when the loop asks for room, and re-predicts everything at a sync. The physics arrays live
-in the shared :class:`~hsim.engine.system.System`.
+in the shared :class:`~hsim.engine.system.System`, whose rows it keeps in spatial order
+(:mod:`hsim.engine.order`): sorted when it starts, and again at a sync once
+:data:`~hsim.engine.order.RESORT` collisions per particle have passed since the last sort.
+
+The order changes no event: the neighbour lists are sets, the pair time and the built-in
+resolvers are symmetric in their two particles bit for bit, and the queue orders by time; only
+events at exactly the same time (as in symmetric, hand-built states) go to the lower row. Below
+:data:`~hsim.engine.order.SORT_MIN` particles, where order costs nothing, rows stay as given,
+so small systems resolve such ties by id, as the reference engine does.
 """
 import numpy as np
 
 from ..boundary import PERIODIC, WALLS
 from ..resolvers import USER
-from . import calendar, cells
+from . import calendar, cells, order
 from .base import Engine
 from .events import COLLISIONS, GROW, NO_END, REACHED
 from .system import aligned_zeros
@@ -16,6 +24,7 @@ from ..diagnostics import max_overlap_pairs
 from .loop import make_loop, predictor
 
 MAX_CELLS_PER_PARTICLE = 4
+ROWS = ("sort", "kept", "fixed")  # sorted now and at syncs; as given now; as given for good
 EVENT_RECORD = np.dtype([("t", "f8"), ("code", "i4"), ("pver", "i4"), ("ver", "i4"),
                          ("hpos", "i4"), ("next", "i4"), ("prev", "i4")])
 
@@ -23,8 +32,18 @@ EVENT_RECORD = np.dtype([("t", "f8"), ("code", "i4"), ("pver", "i4"), ("ver", "i
 class FastEngine(Engine):
     """Event-driven dynamics of a :class:`~hsim.engine.system.System` in one compiled loop."""
 
-    def __init__(self, system, resolver, log_capacity=0, collapse=None):
+    def __init__(self, system, resolver, log_capacity=0, collapse=None, rows="sort"):
         s = self.s = system
+        if rows not in ROWS:
+            raise ValueError(f"rows: got {rows!r}; expected one of {', '.join(ROWS)}")
+        self.sorts = rows != "fixed"
+        self.log_i = np.zeros(log_capacity, np.int64)  # rows as logged, ids once named
+        self.log_j = np.zeros(log_capacity, np.int64)
+        self.log_t = np.zeros(log_capacity, np.float64)
+        self._log_named = 0  # log entries already given by particle id
+        self.sorted_at = int(s.counters[COLLISIONS])
+        if rows == "sort":
+            self._sort()  # before the engine's own arrays exist: they do not move
         self.resolver = resolver
         self.collapse = collapse
         user = resolver.kernel if resolver.kernel_id == USER else None
@@ -57,9 +76,6 @@ class FastEngine(Engine):
         self.stamp = np.zeros(n, np.int64)
         self.tag = np.zeros(1, np.int64)
         self.cap = 16
-        self.log_i = np.zeros(log_capacity, np.int64)
-        self.log_j = np.zeros(log_capacity, np.int64)
-        self.log_t = np.zeros(log_capacity, np.float64)
         self.work = np.zeros((2, s.dim))
         self._candidates(256)  # grown by rebuild if a cell's surroundings hold more
         self.rebuild()
@@ -150,6 +166,50 @@ class FastEngine(Engine):
         self.nl = flat.reshape(n, self.cap)
         self.scratch = np.zeros(self.cap + 1, np.int32)  # + collect's spare slot
 
+    # -- spatial order ---------------------------------------------------------------------
+    def _sort(self):
+        """Put the rows in Morton order (:func:`~hsim.engine.order.system_order`) if there are
+        :data:`~hsim.engine.order.SORT_MIN` of them; the caller rebuilds the engine's arrays."""
+        s = self.s
+        self.sorted_at = int(s.counters[COLLISIONS])
+        if s.n < order.SORT_MIN:
+            return
+        rows = order.system_order(s)
+        if np.any(rows != np.arange(s.n)):
+            self._name_log()
+            s.permute(rows)
+
+    def _resort_due(self):
+        return self.sorts and 2 * (int(self.s.counters[COLLISIONS]) - self.sorted_at) >= (
+            order.RESORT * max(self.s.n, 1))
+
+    def pin_order(self):
+        """Rows by id from now on, never sorted again (for a trajectory file of an hsim that kept
+        no engine order in its checkpoints). Call it at a sync."""
+        self.sorts = False
+        if not self.s.identity_order:
+            self._name_log()
+            self.s.permute(np.argsort(self.s.ids, kind="stable"))
+            self.rebuild()
+
+    def sync(self, t_abs, rebuild=True):
+        """The full sync (:meth:`Engine.sync`), sorting the rows first when a sort is due."""
+        super().sync(t_abs, rebuild=False)
+        if rebuild:
+            if self._resort_due():
+                self._sort()
+            self.rebuild()
+
+    def sync_light(self, t_abs):
+        """The light sync (:meth:`Engine.sync_light`); when a sort is due, the rows are sorted and
+        the lists rebuilt from the kept anchors (the same sets, so the same events)."""
+        self.rebase(t_abs)
+        if self._resort_due():
+            self._sort()
+            self.rebuild()
+        else:
+            self.repredict()
+
     # -- dynamics --------------------------------------------------------------------------
     def run(self, t_end, budget, events_end=NO_END):
         """Process events with ``t < t_end``, at most ``budget`` of any kind, until the count of
@@ -175,7 +235,19 @@ class FastEngine(Engine):
 
     def inherit_log(self, old):
         """Continue the collision log of ``old``, the engine this one replaces (after a merge)."""
+        old._name_log()
         self.log_i[:], self.log_j[:], self.log_t[:] = old.log_i, old.log_j, old.log_t
+        self._log_named = old._log_named
+
+    def _name_log(self):
+        """Give the entries the loop logged (rows) by particle id, lower id first; called before
+        rows move (a sort, a merge) and when the log is read."""
+        m = min(int(self.s.counters[COLLISIONS]), self.log_i.shape[0])
+        k = self._log_named
+        if m > k:
+            a, b = self.s.ids[self.log_i[k:m]], self.s.ids[self.log_j[k:m]]
+            self.log_i[k:m], self.log_j[k:m] = np.minimum(a, b), np.maximum(a, b)
+        self._log_named = m
 
     def pending_merge(self):
         """``(i, j, t)`` of the merging contact a ``MERGED`` status left first in the heap."""
@@ -185,8 +257,10 @@ class FastEngine(Engine):
 
     @property
     def log(self):
-        """The first ``log_capacity`` collisions of this engine as ``(i, j, t)`` (absolute times)."""
-        m = min(int(self.s.counters[COLLISIONS]), self.log_i.shape[0])
+        """The first ``log_capacity`` collisions as ``(i, j, t)``: particle ids ``i < j`` and
+        absolute times."""
+        self._name_log()
+        m = self._log_named
         return list(zip(self.log_i[:m].tolist(), self.log_j[:m].tolist(), self.log_t[:m].tolist()))
 
     def max_overlap(self, p):

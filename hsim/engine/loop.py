@@ -42,7 +42,7 @@ from . import calendar, cells, collapse
 from .prefetch import prefetch_row
 from .events import (BUDGET, COLLAPSED, COLLISIONS, DISSIPATED, EVENTS, GROW, INVALID, MERGED,
                      REACHED, REFRESHES, STALE, VIRIAL, WALL_EVENTS, advance, contact_normal,
-                     normal_speed)
+                     normal_speed, virial)
 
 @functools.cache
 def make_loop(dim, bc, kernel_id, user_kernel=None, collapse_mode=0):
@@ -179,11 +179,10 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
                     advance(a, t, pos, vel, tloc, L, DIM, BC)
                     advance(b, t, pos, vel, tloc, L, DIM, BC)
                     r = contact_normal(a, b, pos, L, DIM, BC, nvec)
+                    va = normal_speed(a, vel, nvec, DIM)
                     vb = normal_speed(b, vel, nvec, DIM)
-                    un = 0.0
+                    un = vb - va
                     scale = 0.0
-                    if DETECTS or TC:
-                        un = vb - normal_speed(a, vel, nvec, DIM)
                     if DETECTS:
                         scale = collapse.speed_scale(a, b, vel, DIM)
                     prm = params
@@ -196,7 +195,7 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
                     else:
                         de = builtin_kernel(RES, a, b, nvec, vel, spin, mass, rad, prm)
                     accum[DISSIPATED] += de
-                    accum[VIRIAL] += r * mass[b] * (normal_speed(b, vel, nvec, DIM) - vb)
+                    accum[VIRIAL] += virial(a, b, r, va, vb, vel, mass, nvec, DIM)
                     ncoll[a] += 1
                     ncoll[b] += 1
                     ver[a] += 1

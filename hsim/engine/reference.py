@@ -19,13 +19,17 @@ from . import collapse
 from .base import Engine
 from .events import (BUDGET, COLLAPSED, COLLISIONS, DISSIPATED, EVENTS, INVALID, MERGED, NO_END,
                      REACHED, REFRESHES, VIRIAL, WALL_EVENTS, advance, anchor_point, contact_normal,
-                     normal_speed)
+                     normal_speed, virial)
 
 
 class ReferenceEngine(Engine):
-    """Exact event-driven dynamics of a :class:`~hsim.engine.system.System` with a resolver."""
+    """Exact event-driven dynamics of a :class:`~hsim.engine.system.System` with a resolver.
 
-    def __init__(self, system, resolver, log_capacity=0, collapse=None):
+    Its rows never move (``rows`` is there for the fast engine's signature), so ties go to
+    the lower id.
+    """
+
+    def __init__(self, system, resolver, log_capacity=0, collapse=None, rows="fixed"):
         self.s = system
         self.resolver = resolver
         self.collapse = collapse
@@ -133,21 +137,22 @@ class ReferenceEngine(Engine):
         advance(j, t, s.pos, s.vel, s.tloc, s.L, s.dim, s.bc)
         n = np.empty(s.dim)
         r = contact_normal(i, j, s.pos, s.L, s.dim, s.bc, n)
+        vi = normal_speed(i, s.vel, n, s.dim)
         vj = normal_speed(j, s.vel, n, s.dim)
-        un = vj - normal_speed(i, s.vel, n, s.dim)
+        un = vj - vi
         scale = collapse.speed_scale(i, j, s.vel, s.dim)
         params = self.resolver.params
         if rule is not None and collapse.is_elastic(i, j, t, un, s.vel, s.rad, s.cstate,
                                                     rule.params, rule.mode, s.dim):
             params = rule.elastic_params
         s.accum[DISSIPATED] += self.resolver.kernel(i, j, n, s.vel, s.spin, s.mass, s.rad, params)
-        s.accum[VIRIAL] += r * s.mass[j] * (normal_speed(j, s.vel, n, s.dim) - vj)
+        s.accum[VIRIAL] += virial(i, j, r, vi, vj, s.vel, s.mass, n, s.dim)
         s.ncoll[i] += 1
         s.ncoll[j] += 1
         s.counters[COLLISIONS] += 1
         s.counters[EVENTS] += 1
         if len(self.log) < self.log_capacity:
-            self.log.append((i, j, float(self.origin + t)))
+            self.log.append((int(s.ids[i]), int(s.ids[j]), float(self.origin + t)))  # by id
         detected = rule is not None and collapse.after_collision(
             i, j, t, un, scale, s.pos, s.rad, s.cstate, s.cint, rule.params, rule.mode,
             int(s.counters[COLLISIONS]), rule.raw, s.dim)

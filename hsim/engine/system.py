@@ -31,6 +31,10 @@ class System:
     in one record, so that a candidate of the neighbour search is one cache line (at N = 10^5
     this halved a scan).
     ``L`` is the box edge per axis (ones for open boxes, where it is unused).
+    ``ids[i]`` names the particle in row ``i``: its index in the initial state. The fast engine
+    keeps the rows in spatial order (:mod:`hsim.engine.order`, :meth:`permute`), and merging
+    spheres drop rows; what leaves the engine (state, frames, checkpoints, the collision log,
+    collapse reports) is given by id.
     """
 
     dim: int
@@ -50,6 +54,7 @@ class System:
     ncoll: np.ndarray = None
     cstate: np.ndarray = None  # collapse bookkeeping (hsim.engine.collapse); no rows if unused
     cint: np.ndarray = None
+    ids: np.ndarray = None
     counters: np.ndarray = field(default_factory=lambda: np.zeros(len(COUNTER_NAMES), np.int64))
     accum: np.ndarray = field(default_factory=lambda: np.zeros(len(ACCUM_NAMES), np.float64))
 
@@ -65,7 +70,7 @@ class System:
         rad[:] = self.rad
         tloc[:] = 0.0 if self.tloc is None else self.tloc
         self.pos, self.vel, self.tloc, self.rad = pos, vel, tloc, rad
-        self.mass = np.ascontiguousarray(self.mass, dtype=np.float64)
+        self.mass = np.array(self.mass, dtype=np.float64)  # its own: permute moves rows in place
         if self.skin is None:
             self.skin = choose_skin(self.rad, self.L, self.bc)
         if self.lead is None:
@@ -81,6 +86,32 @@ class System:
             self.ncoll = np.zeros(n, np.int64)
         if self.cstate is None:
             self.cstate, self.cint = new_state(n, 0)
+        self.ids = np.arange(n) if self.ids is None else np.array(self.ids, dtype=np.int64)
+
+    def permute(self, order):
+        """Move row ``order[k]`` of every per-particle array to row ``k``, in place.
+
+        Column by column, so that the extra memory is one column (8 bytes per particle), not a
+        copy of a record: at N = 10^6 the peak memory of a run is set by its arrays.
+        """
+        order = np.asarray(order)
+        for a in self._per_particle():
+            if a.ndim == 1:
+                a[:] = a[order]
+            else:
+                for c in range(a.shape[1]):
+                    a[:, c] = a[order, c]
+
+    def _per_particle(self):
+        arrays = [self.pos, self.vel, self.tloc, self.rad, self.mass, self.anchor, self.reach,
+                  self.skin, self.ncoll, self.ids]
+        arrays += [a for a in (self.spin, self.cstate, self.cint) if a.shape[0]]
+        return arrays
+
+    @property
+    def identity_order(self):
+        """True when row ``i`` holds particle ``i`` (no sort and no merge has moved a row)."""
+        return bool(np.all(self.ids == np.arange(self.n)))
 
     def take_anchors(self, anchor):
         """Set the anchors (from a checkpoint); each must lie within its skin of its position.
