@@ -530,14 +530,14 @@ class Simulation:
     def _write_frame(self):
         d = self.diagnostics()
         obs = {k: d[k] for k in self._observables()}
-        st = self.state
-        rows = self._rows
+        s = self.system
+        rows = self._rows  # system rows to one row per id
         per_frame = None
         if self.merges:
-            per_frame = {"id": rows(self.ids, -1), "mass": rows(st["mass"]),
-                         "radius": rows(st["radius"])}
-        self._writer.write_frame(self.frame, self.time, rows(st["position"]),
-                                 rows(st["velocity"]), obs, per_frame)
+            per_frame = {"id": rows(self.ids, -1), "mass": rows(s.mass), "radius": rows(s.rad)}
+        self._writer.write_frame(self.frame, self.time,
+                                 rows(s.positions_at(self.time - self.engine.origin)),
+                                 rows(s.vel), obs, per_frame)
 
     def _rows(self, a, fill=np.nan):
         """Per-particle ``a`` (by row) in one row per original particle, row ``k`` for id ``k``

@@ -183,6 +183,11 @@ def test_a_resumed_run_keeps_the_engine_order(make_gas, sort_always, tmp_path):
     a, b = read_trajectory(tmp_path / "whole.h5"), read_trajectory(tmp_path / "first.h5")
     for key in ("time", "position", "velocity"):
         assert np.array_equal(a[key], b[key]), key
+    # frames are by id: the last one is the final state
+    assert np.array_equal(a["position"][-1], whole.state["position"])
+    assert np.array_equal(a["velocity"][-1], whole.state["velocity"])
+    from hsim.io import read_header
+    assert np.array_equal(read_header(tmp_path / "whole.h5")["id"], np.arange(200))
 
 
 def test_checkpoints_without_an_engine_order_load_by_id_and_bad_ones_are_refused(

@@ -1,21 +1,24 @@
 """Spatial order of the particle records: a Morton (Z-order) curve.
 
 The event loop reads the records of a particle's neighbours, chosen by index; when neighbours
-in space are neighbours in memory, those reads hit cache lines and pages already loaded. A
-gas numbered at random ran slower than the same gas in Morton order (N = 10^4/10^5/10^6 at
-η = 0.4: 1.05/1.32/1.48×; η = 0.2, N = 10^5: 1.11×), and the order decays as particles
-diffuse: after 200 collisions per particle at N = 10^5 a fresh sort ran 1.13× faster at
-η = 0.2 and 0.4. So the fast engine sorts its records at the start (:data:`SORT_MIN` and more
-particles) and again at a sync once :data:`RESORT` collisions per particle have passed.
+in space are neighbours in memory, those reads hit cache lines and pages already loaded.
+Measured with ``scripts/bench_order.py`` (elastic, periodic, both variants in one process):
+a gas given in random order ran 1.25× (N = 10^5) and 1.45× (10^6) faster at η = 0.4 once
+sorted, 1.06× at η = 0.2 (10^5); and as particles diffuse the order decays, so that at
+N = 10^6, η = 0.4 sorting again every 20 collisions per particle ran 1.07× faster than never
+over collisions 135–200 per particle (10^5: 1.04–1.05×, nothing at η = 0.2). So the
+fast engine sorts its records when it starts (from :data:`SORT_MIN` particles) and again at a
+sync once :data:`RESORT` collisions per particle have passed.
 """
+
 import numpy as np
 from numba import njit
 
 from ..boundary import OPEN, PERIODIC
 
 BITS = 10  # bins per axis 2^BITS: 30 key bits in 3D
-SORT_MIN = 4096  # fewer particles fit in a core's 1 MiB L2 cache whatever their order
-RESORT = 50.0  # collisions per particle between sorts at syncs
+SORT_MIN = 4096  # random order cost 1.5 % or less at N = 2000–4000, 5–16 % at 10^4
+RESORT = 20.0  # collisions per particle between sorts at syncs
 
 
 @njit(cache=True)
