@@ -6,11 +6,12 @@ in the shared :class:`~hsim.engine.system.System`, whose rows it keeps in spatia
 (:mod:`hsim.engine.order`): sorted when it starts, and again at a sync once
 :data:`~hsim.engine.order.RESORT` collisions per particle have passed since the last sort.
 
-The order changes no event: the neighbour lists are sets, the pair time and the built-in
-resolvers are symmetric in their two particles bit for bit, and the queue orders by time; only
-events at exactly the same time (as in symmetric, hand-built states) go to the lower row. Below
-:data:`~hsim.engine.order.SORT_MIN` particles, where order costs nothing, rows stay as given,
-so small systems resolve such ties by id, as the reference engine does.
+The order changes no event: the neighbour lists are sets, the pair time, the built-in
+resolvers and the collision virial are symmetric in their two particles bit for bit, and the
+queue orders by time; only events at exactly the same time (as in symmetric, hand-built
+states) go to the lower row. Below :data:`~hsim.engine.order.SORT_MIN` particles, where order
+costs nothing, rows stay as given, so small systems resolve such ties by id, as the reference
+engine does.
 """
 import numpy as np
 
@@ -169,19 +170,22 @@ class FastEngine(Engine):
     # -- spatial order ---------------------------------------------------------------------
     def _sort(self):
         """Put the rows in Morton order (:func:`~hsim.engine.order.system_order`) if there are
-        :data:`~hsim.engine.order.SORT_MIN` of them; the caller rebuilds the engine's arrays."""
+        :data:`~hsim.engine.order.SORT_MIN` of them; True if any moved, and then the caller
+        rebuilds the engine's arrays."""
         s = self.s
         self.sorted_at = int(s.counters[COLLISIONS])
         if s.n < order.SORT_MIN:
-            return
+            return False
         rows = order.system_order(s)
-        if np.any(rows != np.arange(s.n)):
-            self._name_log()
-            s.permute(rows)
+        if not np.any(rows != np.arange(s.n)):
+            return False
+        self._name_log()
+        s.permute(rows)
+        return True
 
     def _resort_due(self):
-        return self.sorts and 2 * (int(self.s.counters[COLLISIONS]) - self.sorted_at) >= (
-            order.RESORT * max(self.s.n, 1))
+        return self.sorts and self.s.n >= order.SORT_MIN and 2 * (
+            int(self.s.counters[COLLISIONS]) - self.sorted_at) >= order.RESORT * self.s.n
 
     def pin_order(self):
         """Rows by id from now on, never sorted again (for a trajectory file of an hsim that kept
@@ -204,8 +208,7 @@ class FastEngine(Engine):
         """The light sync (:meth:`Engine.sync_light`); when a sort is due, the rows are sorted and
         the lists rebuilt from the kept anchors (the same sets, so the same events)."""
         self.rebase(t_abs)
-        if self._resort_due():
-            self._sort()
+        if self._resort_due() and self._sort():
             self.rebuild()
         else:
             self.repredict()
