@@ -221,3 +221,30 @@ def test_the_fast_engine_sorts_large_systems_by_default(make_gas):
     assert generated.system.identity_order
     small = hsim.Simulation(shuffled(make_gas, 3, "periodic", "elastic", n=200, seed=2))
     assert small.system.identity_order
+
+
+def test_a_self_gravitating_cloud_takes_the_same_steps_sorted(configs, monkeypatch,
+                                                             sort_always):
+    """Kicks act on rows: a cold collapse given in random order, sorted (and sorted again) or
+    not, ends in the same positions and velocities, collisions and energy error."""
+    scene = hsim.Simulation.from_yaml(configs / "cold_collapse.yaml").scene.model_dump()
+    base = hsim.Simulation(scene)
+    st = base.state
+    p = np.random.default_rng(1).permutation(base.system.n)
+    scene["particles"] = {"position": st["position"][p].tolist(),
+                          "velocity": st["velocity"][p].tolist(), "radius": 0.03,
+                          "mass": 0.0005}
+    scene["output"] = None
+    runs = []
+    for sort in (False, True):
+        sort_always(2.0) if sort else never_sort(monkeypatch)
+        sim = hsim.Simulation(scene)
+        for k in range(6):
+            sim.run(until=0.1 * (k + 1))
+        runs.append(sim)
+    a, b = runs
+    assert a.system.identity_order and not b.system.identity_order
+    assert a.summary()["collisions"] == b.summary()["collisions"] > 100
+    for key in ("position", "velocity"):
+        assert np.array_equal(a.state[key], b.state[key]), key
+    assert a.summary()["energy_error"] == b.summary()["energy_error"]
