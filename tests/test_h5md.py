@@ -5,6 +5,8 @@ kill tests SIGKILL: see ``_child`` at the bottom.
 """
 import os
 import random
+import re
+import shutil
 import signal
 import struct
 import subprocess
@@ -311,6 +313,44 @@ def _check_resume_after_kill(path, checkpoint_step):
     np.testing.assert_array_equal(traj["step"], np.arange(checkpoint_step + 2))
 
 
+# Every on-disk HDF5 metadata entry starts with one of these signatures (the superblock with
+# "\x89HDF"); raw data and extensible-array data-block pages (beyond 8,180 chunks) carry none.
+METADATA_SIGNATURES = {b"\x89HDF", b"OHDR", b"OCHK", b"EAHD", b"EAIB", b"EASB", b"EADB", b"FAHD",
+                       b"FADB", b"BTHD", b"BTIN", b"BTLF", b"FRHP", b"FHDB", b"FHIB", b"FSHD",
+                       b"FSSE", b"GCOL", b"SMTB", b"SMLI", b"TREE", b"HEAP", b"SNOD"}
+WRITE = re.compile(r'pwrite64\(\d+, "((?:\\x[0-9a-f]{2})*)"(?:\.\.\.)?, (\d+), (\d+)\) = (\d+)')
+
+
+def _traced_writes(tmp_path, mode):
+    """``(signature, size, offset)`` of every pwrite64 of a child run under strace."""
+    if shutil.which("strace") is None or subprocess.run(
+            ["strace", "-o", os.devnull, "true"], capture_output=True).returncode != 0:
+        pytest.skip("needs strace, able to trace a child")
+    log = tmp_path / "writes.txt"
+    subprocess.run(["strace", "-f", "-xx", "-s", "4", "-e", "trace=pwrite64", "-o", str(log),
+                    sys.executable, __file__, mode, str(tmp_path / "traced.h5")], check=True,
+                   capture_output=True, timeout=600, cwd=os.path.dirname(os.path.dirname(__file__)))
+    writes = []
+    for line in log.read_text().splitlines():
+        m = WRITE.search(line)
+        if m:
+            size, offset, written = int(m[2]), int(m[3]), int(m[4])
+            assert written == size, line
+            writes.append((bytes.fromhex(m[1].replace("\\x", "")), size, offset))
+    return writes
+
+
+def test_no_metadata_write_of_a_writer_straddles_a_page(tmp_path):
+    """A SIGKILL can stop a write between two 4 KiB pages, never within one: metadata entries
+    confined to a page are all a kill cannot tear (HDF5's paged file-space strategy)."""
+    writes = _traced_writes(tmp_path, "trace")
+    metadata = [w for w in writes if w[0] in METADATA_SIGNATURES]
+    headers = sum(w[0] == b"OHDR" for w in metadata)
+    assert headers > 1000  # frames and checkpoints rewrite the datasets' object headers
+    straddling = [w for w in metadata if w[2] // h5md.PAGE != (w[2] + w[1] - 1) // h5md.PAGE]
+    assert not straddling, f"{len(straddling)} of {len(metadata)}, e.g. {straddling[:3]}"
+
+
 def test_a_resume_killed_at_random_moments_leaves_a_consistent_file(tmp_path):
     path = tmp_path / "resumed.h5"
     with open_writer(path) as out:
@@ -602,6 +642,15 @@ def _child(mode, path):
         for i in range(10**9):
             save_checkpoint(path, make_checkpoint(i, n=BIG_N))
             print("saved", i, flush=True)
+    if mode == "trace":  # frames and checkpoints, a resume, more frames: then exit
+        with open_writer(path) as out:
+            for i in range(200):
+                write_frames(out, [i])
+                if i % 3 == 2:
+                    out.write_checkpoint(make_checkpoint(i))
+        with open_writer(path, resume=True) as out:
+            write_frames(out, range(out.n_frames, 250))
+        return
     checkpoint_every = 20 if mode == "resume" else 3  # resumed runs drop up to 19 frames
     if mode == "resume":
         truncate = h5md._truncate_frames

@@ -34,7 +34,13 @@ topology parser and its minimal one chokes on ``convert_units``, so load with::
 
 Crash safety: the file is built at ``path + ".tmp"`` with every dataset it will ever need,
 switched to SWMR mode and only then renamed to ``path``; afterwards the writer only resizes,
-writes and flushes, which SWMR keeps consistent on disk at every moment. A frame counts once all
+writes and flushes, which SWMR keeps consistent on disk at every moment, given that each
+metadata entry lands whole. A SIGKILL can cut a write only between two 4 KiB pages, so the file
+uses HDF5's paged file-space strategy (``PAGE``), under which no metadata entry smaller than a
+page straddles two. Every entry a writer rewrites is smaller than a page until one dataset
+holds more than 8,180 chunks (a frame per chunk once a frame's positions take more than 8 KiB, a
+checkpoint per chunk): beyond that its extensible-array chunk index grows data blocks of 4 KiB
+and more, which a kill can tear. A frame counts once all
 its datasets hold it; readers use the shortest length, so a frame cut short by a kill is
 invisible. A resume reopens the file directly in SWMR mode and shrinks it in an order that keeps
 every visible frame intact (see ``_truncate_frames``). A killed writer leaves "open for write"
@@ -58,6 +64,10 @@ from .checkpoint import (GROUP, KIND_ATTR, CheckpointSchema, append_checkpoint, 
 BOX_KINDS = ("open", "periodic", "walls")
 PAD = 3  # H5MD/MDAnalysis dimension
 TRAJ = "particles/trajectory"
+# HDF5 file-space page: metadata smaller than a page never straddles two (paged aggregation).
+# Linux checks for a fatal signal between the 4 KiB pages of a write, so a SIGKILL can tear a
+# write that straddles a page boundary; one confined to a page lands whole or not at all.
+PAGE = 4096
 
 
 @dataclass(frozen=True)
@@ -234,7 +244,7 @@ def _create(path: str, layout: _Layout, scene_yaml: str, particles: dict[str, np
         raise ValueError(f"checkpoint template is for {schema.n} particles in {schema.dim}-D, "
                          f"the trajectory for {layout.n} in {layout.dimension}-D")
     tmp = path + ".tmp"
-    f = h5py.File(tmp, "w", libver="latest")
+    f = h5py.File(tmp, "w", libver="latest", fs_strategy="page", fs_page_size=PAGE)
     try:
         _write_layout(f, layout, scene_yaml, particles, author)
         create_stack(f, schema)
