@@ -38,8 +38,8 @@ writes and flushes, which SWMR keeps consistent on disk at every moment, given t
 metadata entry lands whole. A SIGKILL can cut a write only between two 4 KiB pages, so the file
 uses HDF5's paged file-space strategy (``PAGE``), under which no metadata entry smaller than a
 page straddles two. Every entry a writer rewrites is smaller than a page until one dataset
-holds more than 8,180 chunks (a frame per chunk once a frame's positions take more than 8 KiB, a
-checkpoint per chunk): beyond that its extensible-array chunk index grows data blocks of 4 KiB
+holds more than 8,180 chunks (a frame per chunk once a frame's positions take more than 32 KiB,
+a checkpoint per chunk): beyond that its extensible-array chunk index grows data blocks of 4 KiB
 and more, which a kill can tear. A frame counts once all
 its datasets hold it; readers use the shortest length, so a frame cut short by a kill is
 invisible. A resume reopens the file directly in SWMR mode and shrinks it in an order that keeps
@@ -68,6 +68,10 @@ TRAJ = "particles/trajectory"
 # Linux checks for a fatal signal between the 4 KiB pages of a write, so a SIGKILL can tear a
 # write that straddles a page boundary; one confined to a page lands whole or not at all.
 PAGE = 4096
+# Frames per chunk: as many as fill CHUNK_BYTES (at most 1024, at least 1). A page holds raw data
+# of one chunk only, so a chunk wastes up to a page; chunks of ≥ 32 KiB keep that ≤ 12.5 %
+# (16 KiB chunks wasted up to 50 %) and make fewer chunks (see the bound above).
+CHUNK_BYTES = 65536
 
 
 @dataclass(frozen=True)
@@ -298,7 +302,7 @@ def _element(parent: h5py.Group, name: str, shape: tuple[int, ...],
     """An H5MD time-dependent element; ``step``/``time`` are hard links to ``clock``'s if given."""
     group = parent.create_group(name)
     row_bytes = 8 * int(np.prod(shape, dtype=np.int64))
-    rows = max(1, min(1024, 16384 // max(row_bytes, 1)))
+    rows = max(1, min(1024, CHUNK_BYTES // max(row_bytes, 1)))
     group.create_dataset("value", shape=(0, *shape), maxshape=(None, *shape),
                          chunks=(rows, *shape), dtype=dtype,
                          fillvalue=-1 if np.issubdtype(dtype, np.integer) else np.nan)
