@@ -12,6 +12,7 @@ import struct
 import subprocess
 import sys
 import time
+import warnings
 
 import h5py
 import numpy as np
@@ -349,6 +350,25 @@ def test_no_metadata_write_of_a_writer_straddles_a_page(tmp_path):
     assert headers > 1000  # frames and checkpoints rewrite the datasets' object headers
     straddling = [w for w in metadata if w[2] // h5md.PAGE != (w[2] + w[1] - 1) // h5md.PAGE]
     assert not straddling, f"{len(straddling)} of {len(metadata)}, e.g. {straddling[:3]}"
+
+
+def test_a_writer_warns_once_when_its_file_passes_the_kill_safe_size(tmp_path, monkeypatch):
+    monkeypatch.setattr(h5md, "CHUNK_BYTES", 8)  # a frame per chunk in every dataset
+    monkeypatch.setattr(h5md, "SAFE_CHUNKS", 3)
+    with open_writer(tmp_path / "run.h5") as out:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            write_frames(out, range(3))
+            for i in range(3):
+                out.write_checkpoint(make_checkpoint(i))
+        with pytest.warns(RuntimeWarning, match="frames now fill 4 chunks .* more than the 3"):
+            write_frames(out, [3])
+        with pytest.warns(RuntimeWarning, match="checkpoints now fill 4 chunks"):
+            out.write_checkpoint(make_checkpoint(3))
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # once each
+            write_frames(out, [4, 5])
+            out.write_checkpoint(make_checkpoint(5))
 
 
 def test_a_resume_killed_at_random_moments_leaves_a_consistent_file(tmp_path):

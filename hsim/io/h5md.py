@@ -40,7 +40,7 @@ uses HDF5's paged file-space strategy (``PAGE``), under which no metadata entry 
 page straddles two. Every entry a writer rewrites is smaller than a page until one dataset
 holds more than 8,180 chunks (a frame per chunk once a frame's positions take more than 32 KiB,
 a checkpoint per chunk): beyond that its extensible-array chunk index grows data blocks of 4 KiB
-and more, which a kill can tear. A frame counts once all
+and more, which a kill can tear, and the writer warns once (``SAFE_CHUNKS``). A frame counts once all
 its datasets hold it; readers use the shortest length, so a frame cut short by a kill is
 invisible. A resume reopens the file directly in SWMR mode and shrinks it in an order that keeps
 every visible frame intact (see ``_truncate_frames``). A killed writer leaves "open for write"
@@ -50,7 +50,9 @@ flags: hsim's readers open such files anyway, other programs need
 from __future__ import annotations
 
 import getpass
+import math
 import os
+import warnings
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
@@ -72,6 +74,9 @@ PAGE = 4096
 # of one chunk only, so a chunk wastes up to a page; chunks of ≥ 32 KiB keep that ≤ 12.5 %
 # (16 KiB chunks wasted up to 50 %) and make fewer chunks (see the bound above).
 CHUNK_BYTES = 65536
+# Chunks a dataset can hold before its extensible-array chunk index adds a 4,118-byte data block
+# (measured with strace on an SWMR dataset): past it, a kill can tear the index again.
+SAFE_CHUNKS = 8180
 
 
 @dataclass(frozen=True)
@@ -160,6 +165,8 @@ class H5MDWriter:
         traj = self._file[TRAJ]
         self._radius = traj["radius"][()] if isinstance(traj["radius"], h5py.Dataset) else None
         self._n_frames = _complete_frames(self._file)
+        self._frame_rows = min(e["value"].chunks[0] for e in _elements(self._file))
+        self._warned = set()
 
     @property
     def n_frames(self) -> int:
@@ -197,10 +204,21 @@ class H5MDWriter:
             _put(dataset, row, value)
         self._file.flush()
         self._n_frames = row + 1
+        self._check_bound("frames", math.ceil(self._n_frames / self._frame_rows))
 
     def write_checkpoint(self, ckpt: Mapping[str, Any]) -> None:
         """Append one checkpoint (see :mod:`hsim.io.checkpoint`), committed once fully flushed."""
         append_checkpoint(self._file[GROUP], ckpt, self._file.flush)
+        self._check_bound("checkpoints", checkpoint_count(self._file[GROUP]))  # one per chunk
+
+    def _check_bound(self, what: str, chunks: int) -> None:
+        """Warn once when the ``what`` datasets pass :data:`SAFE_CHUNKS` chunks."""
+        if chunks > SAFE_CHUNKS and what not in self._warned:
+            self._warned.add(what)
+            warnings.warn(f"{self.path}: its {what} now fill {chunks} chunks of one dataset, more "
+                          f"than the {SAFE_CHUNKS} within which a kill cannot tear the file's "
+                          f"chunk index; start a new output file to keep every file kill-safe",
+                          RuntimeWarning, stacklevel=3)
 
     def close(self) -> None:
         """Close the file (it stays valid whether or not this is called)."""
