@@ -40,9 +40,9 @@ uses HDF5's paged file-space strategy (``PAGE``), under which no metadata entry 
 page straddles two. Every entry a writer rewrites is smaller than a page until one dataset
 holds more than 8,180 chunks (a frame per chunk once a frame's positions take more than 32 KiB,
 a checkpoint per chunk): beyond that its extensible-array chunk index grows data blocks of 4 KiB
-and more, which a kill can tear, and the writer warns once (``SAFE_CHUNKS``). A frame counts once all
-its datasets hold it; readers use the shortest length, so a frame cut short by a kill is
-invisible. A resume reopens the file directly in SWMR mode and shrinks it in an order that keeps
+and more, which a kill can tear, and the writer warns once (``SAFE_CHUNKS``). A frame counts
+once all its datasets hold it; readers use the shortest length, so a frame cut short by a kill
+is invisible. A resume reopens the file directly in SWMR mode and shrinks it in an order that keeps
 every visible frame intact (see ``_truncate_frames``). A killed writer leaves "open for write"
 flags: hsim's readers open such files anyway, other programs need
 :func:`hsim.io.checkpoint.recover` first.
