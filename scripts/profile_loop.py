@@ -150,6 +150,8 @@ def main():
 
 
 def profile(a, work):
+    import numba
+
     import hsim
     from hsim.engine.events import COLLISIONS, REFRESHES, STALE
 
@@ -162,6 +164,9 @@ def profile(a, work):
         "collisions": {"model": "elastic"}, "run": {"until": 1e9}})
     sim.run(events=2 * n)  # burn-in, as in bench_edmd
     spans = compiled_functions(work)
+    if not spans:
+        sys.exit("profile_loop: found no compiled object code to map (this numba, "
+                 f"{numba.__version__}, may keep it elsewhere than 0.68 does)")
     s = sim.system
     data = os.path.join(work, "perf.data")
     perf = subprocess.Popen(["perf", "record", "-q", "-e", "cpu-clock", "-F", str(a.frequency),
