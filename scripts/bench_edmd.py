@@ -32,6 +32,16 @@ def enskog_rate(eta, T=1.0, m=1.0, sigma=1.0):
     return 4 * math.sqrt(math.pi) * n * sigma ** 2 * g * math.sqrt(T / m)
 
 
+def gas(n, eta):
+    """The benchmark's scene: ``n`` elastic unit spheres at packing fraction ``eta`` and
+    temperature 1 in a periodic cube (also what ``profile_loop.py`` samples)."""
+    return {
+        "dimension": 3, "box": {"kind": "periodic"},
+        "particles": {"generate": {"n": n, "packing_fraction": eta, "temperature": 1.0,
+                                   "seed": 1}, "radius": 0.5, "mass": 1.0},
+        "collisions": {"model": "elastic"}, "run": {"until": 1e9}}
+
+
 def point(n, eta, per_particle):
     """Run one benchmark point in this process; returns its row."""
     import numpy as np
@@ -39,11 +49,7 @@ def point(n, eta, per_particle):
     from hsim.engine.events import COLLISIONS
 
     t0 = time.perf_counter()
-    sim = hsim.Simulation({
-        "dimension": 3, "box": {"kind": "periodic"},
-        "particles": {"generate": {"n": n, "packing_fraction": eta, "temperature": 1.0,
-                                   "seed": 1}, "radius": 0.5, "mass": 1.0},
-        "collisions": {"model": "elastic"}, "run": {"until": 1e9}})
+    sim = hsim.Simulation(gas(n, eta))
     setup_s = time.perf_counter() - t0
     sim.run(events=2 * n // 2 * 2)  # burn-in: 2 collisions per particle (each counts twice)
     s = sim.system

@@ -153,15 +153,12 @@ def profile(a, work):
     import numba
 
     import hsim
+    from bench_edmd import gas  # this script's directory is first on sys.path
     from hsim.engine.events import COLLISIONS, REFRESHES, STALE
 
     n = int(a.n)
     print("compiling hsim afresh (its kernels' object code is needed) ...", flush=True)
-    sim = hsim.Simulation({
-        "dimension": 3, "box": {"kind": "periodic"},
-        "particles": {"generate": {"n": n, "packing_fraction": a.eta, "temperature": 1.0,
-                                   "seed": 1}, "radius": 0.5, "mass": 1.0},
-        "collisions": {"model": "elastic"}, "run": {"until": 1e9}})
+    sim = hsim.Simulation(gas(n, a.eta))
     sim.run(events=2 * n)  # burn-in, as in bench_edmd
     spans = compiled_functions(work)
     if not spans:
