@@ -120,3 +120,24 @@ def test_big_sphere_grows_neighbour_lists_and_matches_reference():
     assert len(fast.log) > 500
     assert fast.log == ref.log
     assert np.array_equal(a.vel, b.vel)
+
+
+def test_a_run_pops_exactly_its_budget_across_list_growth():
+    # Lists cut to their longest row: the first refresh that lengthens one returns GROW, and
+    # the engine grows them and goes on. The events popped still add up to the budget.
+    from hsim.engine.events import EVENTS, REFRESHES, STALE
+    rng = np.random.default_rng(8)
+    x = (np.stack(np.meshgrid(*[np.arange(8)] * 3, indexing="ij"), -1).reshape(-1, 3) + 0.5) * 1.3
+    s = System.from_particles(3, "periodic", [10.4] * 3, x, rng.normal(size=x.shape),
+                              np.full(len(x), 0.5), np.ones(len(x)))
+    eng = FastEngine(s, Elastic())
+    m = int(eng.nn.max())
+    flat = np.zeros(s.n * m, np.int32)  # owns its data, as _grow's resize needs
+    flat[:] = eng.nl[:, :m].ravel()
+    eng._nl_flat, eng.nl, eng.cap = flat, flat.reshape(s.n, m), m
+    eng.scratch = np.zeros(m + 1, np.int32)
+    popped = lambda: int(s.counters[EVENTS] + s.counters[REFRESHES] + s.counters[STALE])
+    before = popped()
+    eng.run(np.inf, 20 * s.n)
+    assert eng.cap > m  # it grew
+    assert popped() - before == 20 * s.n

@@ -19,7 +19,7 @@ from ..boundary import PERIODIC, WALLS
 from ..resolvers import USER
 from . import calendar, cells, order
 from .base import Engine
-from .events import COLLISIONS, GROW, NO_END, REACHED
+from .events import COLLISIONS, EVENTS, GROW, NO_END, REACHED, REFRESHES, STALE
 from .system import aligned_zeros
 from ..diagnostics import max_overlap_pairs
 from .loop import make_loop, predictor
@@ -220,7 +220,11 @@ class FastEngine(Engine):
         s = self.s
         if s.n == 0:
             return REACHED
+        popped = _popped(s.counters)
         while True:
+            # the budget counts the events popped across retries after a GROW, so that how
+            # often the lists grow never changes where a run stops
+            left = int(budget) - (_popped(s.counters) - popped)
             status = self._run(
                 s.pos, s.vel, s.tloc, s.rad, s.mass, s.spin, self.resolver.params, s.L,
                 s.e_wall, s.anchor, s.skin, s.reach, s.lead,
@@ -231,7 +235,7 @@ class FastEngine(Engine):
                 self.head, self.nxt, self.prv, self.cellof,
                 s.cstate, s.cint, self._cparams, self._tc_params, self._creport,
                 s.counters, s.accum, self.log_i, self.log_j, self.log_t, self.work, self.origin,
-                float(t_end), int(budget), int(events_end))
+                float(t_end), left, int(events_end))
             if status != GROW:
                 return status
             self._grow()
@@ -271,3 +275,8 @@ class FastEngine(Engine):
         s = self.s
         return max_overlap_pairs(p, s.rad, s.L, s.dim, s.bc, self.nl, self.nn)
 
+
+def _popped(counters):
+    """Events the loop has taken off the queue: collisions and wall events, refreshes and
+    stale events (its ``done``)."""
+    return int(counters[EVENTS] + counters[REFRESHES] + counters[STALE])
