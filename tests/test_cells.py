@@ -116,19 +116,110 @@ def test_small_periodic_box_lists_each_neighbour_once():
     assert [set(r) for r in rows] == all_pairs_lists(s)
 
 
+def big_disk(L, m, big, hole, seed):
+    """``(L, x, v, rad)``: one disk of radius ``big`` at the centre of a periodic square of edge
+    ``L``, and R = 0.5 disks on an ``m × m`` lattice outside a hole of radius ``hole``."""
+    rng = np.random.default_rng(seed)
+    g = np.stack(np.meshgrid(np.arange(m), np.arange(m), indexing="ij"), -1).reshape(-1, 2)
+    x = (g + 0.5) * (L / m)
+    x = np.vstack([[L / 2, L / 2], x[np.linalg.norm(x - L / 2, axis=1) > hole]])
+    rad = np.full(len(x), 0.5)
+    rad[0] = big
+    return L, x, rng.normal(size=x.shape), rad
+
+
 def test_crowded_cells_grow_the_candidate_buffers():
     # One R = 6 sphere makes cells of edge > 13 around 2D disks of R = 0.5: hundreds of
     # candidates around a cell, more than the initial buffers hold.
-    rng = np.random.default_rng(7)
-    L = 40.0
-    g = np.stack(np.meshgrid(np.arange(32), np.arange(32), indexing="ij"), -1).reshape(-1, 2)
-    x = (g + 0.5) * (L / 32)
-    x = np.vstack([[L / 2, L / 2], x[np.linalg.norm(x - L / 2, axis=1) > 7.0]])
-    rad = np.full(len(x), 0.5)
-    rad[0] = 6.0
-    s = System.from_particles(2, "periodic", [L, L], x, rng.normal(size=x.shape), rad, rad ** 2)
+    L, x, v, rad = big_disk(40.0, 32, 6.0, 7.0, seed=7)
+    s = System.from_particles(2, "periodic", [L, L], x, v, rad, rad ** 2)
     eng = FastEngine(s, Elastic())
     assert eng._cidx.shape[0] > 256
+    assert engine_lists(eng) == all_pairs_lists(s)
+
+
+def rows_hold_every_anchor(eng):
+    """Each particle sits once in the row of its anchor's cell, and rows hold nothing else."""
+    from hsim.engine.cells import cell_of_point
+    s = eng.s
+    held = sorted(int(j) for c in range(eng.ccount.shape[0])
+                  for j in eng.crow[c, :eng.ccount[c]])
+    home = all(cell_of_point(s.anchor[i], s.dim, eng.gi, eng.gf, s.bc) == eng.cellof[i]
+               and i in eng.crow[eng.cellof[i], :eng.ccount[eng.cellof[i]]] for i in range(s.n))
+    return held == list(range(s.n)) and home
+
+
+def count_calls(monkeypatch, name):
+    calls = []
+    method = getattr(FastEngine, name)
+
+    def spy(self):
+        calls.append(self.crow.shape)
+        method(self)
+    monkeypatch.setattr(FastEngine, name, spy)
+    return calls
+
+
+def test_a_full_cell_row_widens_mid_run_and_changes_no_event(monkeypatch):
+    # One R = 4 disk makes cells of edge > 9 around R = 0.5 disks, ~90 to a cell; the rows are
+    # laid as narrow as the fullest cell allows, so the first disk to crowd one in widens them.
+    from hsim.engine.reference import ReferenceEngine
+    grown = count_calls(monkeypatch, "_grow_cells")
+    L, x, v, rad = big_disk(30.0, 20, 4.0, 5.0, seed=2)
+    a, b = (System.from_particles(2, "periodic", [L, L], x, v, rad, rad ** 2) for _ in range(2))
+    fast = FastEngine(a, Elastic(), log_capacity=5000)
+    ref = ReferenceEngine(b, Elastic(), log_capacity=5000)
+    width = fast.crow.shape[1]
+    fast.run(20.0, 10 ** 7)
+    ref.run(20.0, 10 ** 7)
+    assert grown and fast.crow.shape[1] > width
+    assert len(fast.log) > 1000 and fast.log == ref.log
+    assert rows_hold_every_anchor(fast)
+    assert engine_lists(fast) == all_pairs_lists(a)
+
+
+def test_an_open_cloud_spreading_past_its_grid_gets_a_new_one(monkeypatch):
+    # A ball of spheres flying apart: refreshes move anchors past the grid laid over the ball,
+    # whose edge cells fill up; the grid is laid afresh over the anchors, with a margin.
+    from hsim.engine.reference import ReferenceEngine
+    grown = count_calls(monkeypatch, "_grow_cells")
+    rng = np.random.default_rng(4)
+    g = np.stack(np.meshgrid(*[np.arange(8)] * 3, indexing="ij"), -1).reshape(-1, 3) - 3.5
+    x = 1.25 * g
+    v = 0.2 * x + rng.normal(size=x.shape)
+    rad = np.full(len(x), 0.5)
+    a, b = (System.from_particles(3, "open", None, x, v, rad, np.ones(len(x))) for _ in range(2))
+    fast = FastEngine(a, Elastic(), log_capacity=5000)
+    ref = ReferenceEngine(b, Elastic(), log_capacity=5000)
+    first = fast.gf.copy()
+    fast.run(12.0, 10 ** 7)
+    ref.run(12.0, 10 ** 7)
+    assert grown and not np.array_equal(fast.gf, first)
+    assert np.ptp(a.anchor, axis=0).min() > 3 * np.ptp(x, axis=0).max()  # it spread
+    assert fast.log == ref.log and len(fast.log) > 100
+    assert np.array_equal(a.pos, b.pos)
+    assert rows_hold_every_anchor(fast)
+    assert engine_lists(fast) == all_pairs_lists(a)
+
+
+def test_clumps_far_apart_in_open_space_take_a_coarser_grid():
+    # Two lattices 1e4 apart: a grid of at most 4 cells a particle over both leaves cells ~12
+    # wide with ~100 spheres in each clump's few. Rows that wide in every cell would take
+    # ~350 slots a particle; the grid is made coarser until they take at most ROW_SLOTS.
+    from hsim.engine.fast import ROW_SLOTS
+    rng = np.random.default_rng(6)
+    g = np.stack(np.meshgrid(*[np.arange(6)] * 3, indexing="ij"), -1).reshape(-1, 3) * 1.2
+    x = np.vstack([g, g + [1e4, 0.0, 0.0]])
+    s = System.from_particles(3, "open", None, x, rng.normal(size=x.shape), np.full(len(x), 0.5),
+                              np.ones(len(x)))
+    eng = FastEngine(s, Elastic())
+    assert eng.crow.size <= ROW_SLOTS * s.n + 4096
+    assert eng.crow.shape[1] >= 100  # each clump's in one cell
+    assert rows_hold_every_anchor(eng)
+    assert engine_lists(eng) == all_pairs_lists(s)
+    eng.run(np.inf, 20 * s.n)
+    assert s.counters[COLLISIONS] > s.n
+    assert rows_hold_every_anchor(eng)
     assert engine_lists(eng) == all_pairs_lists(s)
 
 

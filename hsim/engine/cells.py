@@ -11,6 +11,13 @@ Grid parameters: ``gi = [n_x, n_y, n_z]`` cells per axis (1 on unused axes) and
 ``gf = [o_x, o_y, o_z, c_x, c_y, c_z, reach]`` with the grid origin, the cell edges and
 ``reach = R_max + skin_max``. Periodic grids wrap; open and walled grids clamp, so a particle
 outside the grid sits in an edge cell (clamping never separates two cells that were adjacent).
+
+Each cell keeps its particles in a row of ``crow`` (``ccount[c]`` of its ``crow.shape[1]``
+slots, a multiple of :data:`BLOCK`), and ``cellof[i]`` is the cell of ``i``. A scan copies the
+rows of the cells it covers into one buffer, a block of eight at a time with no branch on the
+count, and tests them all in one pass: walking a linked list per cell instead was a chain of
+dependent loads, each cell ending in a mispredicted exit, and the whole scan took 1.3–1.5×
+as long (N = 10^4 and 10^5, η = 0.2 and 0.5).
 """
 import functools
 
@@ -18,9 +25,11 @@ import numpy as np
 from numba import njit
 
 from ..boundary import PERIODIC, min_image
-from . import links
 from .prefetch import prefetch_row
 from .events import advance, anchor_point
+
+BLOCK = 8  # a cell row's slots come in blocks of eight int32 (one 32-byte copy)
+DONE, LISTS_FULL, CELL_FULL = range(3)  # what refresh returns
 
 
 @njit(cache=True, inline="always")
@@ -48,16 +57,43 @@ def cell_of_point(p, dim, gi, gf, bc):
 
 
 @njit(cache=True, inline="always")
-def grid_insert(i, c, head, nxt, prv, cellof):
-    """Push particle ``i`` onto the doubly linked list of cell ``c``."""
-    links.push(i, c, head, nxt, prv)
+def grid_insert(i, c, ccount, crow, cellof):
+    """Append particle ``i`` to the row of cell ``c``, which has room."""
+    m = ccount[c]
+    crow[c, m] = i
+    ccount[c] = m + 1
     cellof[i] = c
 
 
 @njit(cache=True, inline="always")
-def grid_remove(i, head, nxt, prv, cellof):
-    """Unlink particle ``i`` from its cell."""
-    links.unlink(i, cellof[i], head, nxt, prv)
+def grid_remove(i, ccount, crow, cellof):
+    """Take particle ``i`` out of its cell's row: the row's last entry takes its slot."""
+    c = cellof[i]
+    m = ccount[c] - 1
+    for q in range(m):
+        if crow[c, q] == i:
+            crow[c, q] = crow[c, m]
+            break
+    ccount[c] = m
+
+
+@njit(cache=True, _nrt=False)
+def bin_all(anchor, dim, bc, gi, gf, ccount, crow, cellof):
+    """File every particle in the cell of its anchor, in increasing order; returns the fullest
+    cell's count. Counts go on past a row's room (nothing is written there): if the result
+    exceeds ``crow.shape[1]``, the caller widens the rows and bins again."""
+    ccount[:] = 0
+    room = crow.shape[1]
+    most = 0
+    for i in range(anchor.shape[0]):
+        c = cell_of_point(anchor[i], dim, gi, gf, bc)
+        m = ccount[c]
+        if m < room:
+            crow[c, m] = i
+        ccount[c] = m + 1
+        cellof[i] = c
+        most = max(most, m + 1)
+    return most
 
 
 @njit(cache=True, inline="always")
@@ -110,51 +146,72 @@ def _spans(p, dim, reach_i, gi, gf, bc):
 
 
 @njit(cache=True, inline="always")
-def _offer(i, j, p, reach_i, anchor, reach, L, dim, bc, out, count):
-    """Write candidate ``j`` at ``out[min(count, len(out) − 1)]``; returns ``count`` advanced by
-    one if ``j ≠ i`` and its anchor is within ``reach_i + reach_j`` of ``p`` (no branch).
-    IR-inlined: as a plain call, LLVM's inlining left the refresh scan 7 % slower (η = 0.2)."""
-    u = np.uint32(j)  # unsigned: no negative-index wraparound on each load
-    lim = reach_i + reach[u]
-    d2 = 0.0
-    for k in range(dim):
-        d = min_image(anchor[u, k] - p[k], L[k], bc)
-        d2 += d * d
-    out[min(count, out.shape[0] - 1)] = j
-    return count + ((d2 < lim * lim) & (j != i))
+def _compact(idx, ok, m, out, count):
+    """Append the ``idx[q]`` with ``ok[q]`` (``q < m``) to ``out[count:]``; returns the new count.
+
+    ``out`` holds ``len(out) − 1`` entries and one spare slot: every candidate is written at
+    ``out[min(count, len(out) − 1)]`` and kept by advancing ``count``, with no branch on the
+    test (it is a coin flip, and mispredicting it cost 8 % of a scan). Counting goes on past
+    the room, so a caller can see how much it needs."""
+    last = out.shape[0] - 1
+    for q in range(m):
+        out[min(count, last)] = idx[q]
+        count += ok[q]
+    return count
+
+
+@njit(cache=True, inline="always")
+def _test(i, m, p, reach_i, anchor, reach, L, dim, bc, cbuf, out, count):
+    """Keep the first ``m`` candidates ``cbuf[0]`` that are not ``i`` and whose anchor is within
+    ``reach_i + reach_j`` of ``p``: one branch-free pass of tests into ``cbuf[1]``, then
+    :func:`_compact` into ``out[count:]``; returns the new count."""
+    cand = cbuf[0]
+    ok = cbuf[1]
+    for q in range(m):  # start every anchor loading first: the rows index all over memory
+        prefetch_row(anchor, cand[q])
+    for q in range(m):
+        u = np.uint32(cand[q])  # unsigned: no negative-index wraparound on each load
+        d2 = 0.0
+        for k in range(dim):
+            d = min_image(anchor[u, k] - p[k], L[k], bc)
+            d2 += d * d
+        lim = reach_i + reach[u]
+        ok[q] = (d2 < lim * lim) & (u != i)
+    return _compact(cand, ok, m, out, count)
 
 
 @njit(cache=True, _nrt=False)
-def collect(i, p, anchor, reach, L, dim, bc, gi, gf, head, nxt, out):
+def collect(i, p, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cbuf, out):
     """Write the neighbours of a particle ``i`` anchored at ``p`` into ``out``; returns their count.
 
-    ``out`` holds ``len(out) − 1`` neighbours and one spare slot: every candidate is written at
-    ``out[min(count, len(out) − 1)]`` and kept by advancing ``count``, with no branch on the
-    distance test (it is a coin flip, and mispredicting it cost 8 % of a scan). Counting goes on
-    past the room, so a caller can see how much it needs.
+    The rows of the cells around ``p`` are copied into ``cbuf[0]`` (``(2, m)`` int32, at least
+    two rows' room), whole blocks of :data:`BLOCK`, then tested by :func:`_test`, in batches when
+    they fill the buffer. ``out`` is :func:`_compact`'s (a spare slot; the count goes on past
+    the room).
     """
     reach_i = reach[i]
     lox, hix, loy, hiy, loz, hiz = _spans(p, dim, reach_i, gi, gf, bc)
+    cand = cbuf[0]
+    room = cand.shape[0] - crow.shape[1]  # a row always fits below this
+    m = 0
     count = 0
-    for cz in range(loz, hiz + 1):  # first start loading every cell's first anchor
-        bz = _wrap_cell(cz, gi[2], bc) * gi[1]
-        for cy in range(loy, hiy + 1):
-            by = (bz + _wrap_cell(cy, gi[1], bc)) * gi[0]
-            for cx in range(lox, hix + 1):
-                j = head[by + _wrap_cell(cx, gi[0], bc)]
-                if j >= 0:
-                    prefetch_row(anchor, j)
     for cz in range(loz, hiz + 1):
         bz = _wrap_cell(cz, gi[2], bc) * gi[1]
         for cy in range(loy, hiy + 1):
             by = (bz + _wrap_cell(cy, gi[1], bc)) * gi[0]
             for cx in range(lox, hix + 1):
-                c = by + _wrap_cell(cx, gi[0], bc)
-                j = head[c]
-                while j >= 0:
-                    count = _offer(i, j, p, reach_i, anchor, reach, L, dim, bc, out, count)
-                    j = nxt[np.uint32(j)]
-    return count
+                c = np.uint64(by + _wrap_cell(cx, gi[0], bc))
+                if m > room:
+                    count = _test(i, m, p, reach_i, anchor, reach, L, dim, bc, cbuf, out, count)
+                    m = 0
+                k = ccount[c]
+                um = np.uint64(m)
+                for b in range(0, max(k, 1), BLOCK):  # the first block even when empty
+                    ub = np.uint64(b)
+                    for q in range(BLOCK):
+                        cand[um + ub + np.uint64(q)] = crow[c, ub + np.uint64(q)]
+                m += k
+    return _test(i, m, p, reach_i, anchor, reach, L, dim, bc, cbuf, out, count)
 
 
 @functools.cache
@@ -162,17 +219,19 @@ def list_builder(DIM, BC):
     """``build_all`` (below) for one (dimension, boundary), cached in-process and on disk."""
     # dim and bc are constants so that the candidate test below compiles to vector code.
     @njit(cache=True, _nrt=False)
-    def build_all(anchor, reach, L, gi, gf, head, nxt, prv, cellof, nl, nn, start, order, cand,
+    def build_all(anchor, reach, L, gi, gf, ccount, crow, cellof, nl, nn, start, order, cand,
                   cidx, ok, buf):
-        """Bin every anchor and build all lists; returns ``(need, room)``.
+        """Bin every anchor and build all lists; returns ``(need, room, most)``.
 
         ``need`` is the longest list and ``room`` the most candidates around one cell: if
         ``need > nl.shape[1]`` or ``room > len(cidx)`` the lists are incomplete, and the caller
         must grow ``nl`` or the candidate buffers (``cand``: (d + 1, room) anchors and reaches,
-        ``cidx``, ``ok``) and retry. ``buf`` has ``nl.shape[1] + 1`` slots, ``start`` one per
-        cell and one more, ``order`` one per particle.
+        ``cidx``, ``ok``) and retry. ``most`` is the fullest cell's count (:func:`bin_all`): if
+        it exceeds ``crow.shape[1]`` the caller widens the rows and bins again (the lists are
+        complete). ``buf`` has ``nl.shape[1] + 1`` slots, ``start`` one per cell and one more,
+        ``order`` one per particle.
 
-        The cells' linked lists are filled for the refreshes to come. The lists themselves come
+        The cells' rows are filled for the refreshes to come. The lists themselves come
         from a counting sort by cell (cell ``c`` holds ``order[start[c]:start[c + 1]]``): the
         anchors of the cells around ``c`` are gathered once into ``cand`` (a row of x-adjacent
         cells is one run of the sort), then every particle of ``c`` is tested against all of them
@@ -180,15 +239,11 @@ def list_builder(DIM, BC):
         are :func:`collect`'s (the same test, around each particle's own cell).
         """
         n = anchor.shape[0]
-        ncell = head.shape[0]
-        head[:] = -1
-        start[:] = 0
-        for i in range(n):
-            c = cell_of_point(anchor[i], DIM, gi, gf, BC)
-            grid_insert(i, c, head, nxt, prv, cellof)
-            start[c + 1] += 1
+        ncell = ccount.shape[0]
+        most = bin_all(anchor, DIM, BC, gi, gf, ccount, crow, cellof)
+        start[0] = 0
         for c in range(ncell):
-            start[c + 1] += start[c]
+            start[c + 1] = start[c] + ccount[c]
         # start[c + 1] ends cell c's run; filling each run from its end leaves it at the run's
         # start (members in increasing order), so one shift down gives start[c] = start of c
         for i in range(n - 1, -1, -1):
@@ -218,7 +273,7 @@ def list_builder(DIM, BC):
                 for k in range(q):
                     nl[i, k] = buf[k]
                 nn[i] = q
-        return need, room
+        return need, room, most
 
     return build_all
 
@@ -265,7 +320,7 @@ def _gather(c, anchor, reach, dim, bc, gi, gf, start, order, cand, cidx):
 
 @njit(cache=True, inline="always")
 def _select(i, nb, anchor, reach, L, dim, bc, cand, cidx, ok, out):
-    """:func:`_offer` for the ``nb`` gathered candidates, into ``out``; returns the count.
+    """:func:`_test` for the ``nb`` gathered candidates, into ``out``; returns the count.
 
     The distance tests are one branch-free pass (vector code), then the kept indices are
     compacted with :func:`collect`'s spare-slot write."""
@@ -277,12 +332,7 @@ def _select(i, nb, anchor, reach, L, dim, bc, cand, cidx, ok, out):
             d2 += d * d
         lim = reach_i + cand[dim, m]
         ok[m] = (d2 < lim * lim) & (cidx[m] != i)
-    last = out.shape[0] - 1
-    count = 0
-    for m in range(nb):
-        out[min(count, last)] = cidx[m]
-        count += ok[m]
-    return count
+    return _compact(cidx, ok, nb, out, 0)
 
 
 @njit(cache=True, inline="always")
@@ -297,42 +347,45 @@ def _drop(j, i, nl, nn):
 
 
 @njit(cache=True, inline="always")
-def plan_refresh(i, p, anchor, reach, L, dim, bc, gi, gf, head, nxt, nl, nn, scratch,
-                 stamp, tag):
-    """Collect ``i``'s new neighbours (anchor ``p``) into ``scratch`` without changing anything.
+def plan_refresh(i, p, c, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cellof, cbuf, nl, nn,
+                 scratch, stamp, tag):
+    """Collect ``i``'s new neighbours (anchor ``p`` in cell ``c``) into ``scratch`` without
+    changing anything.
 
     ``scratch`` has ``nl.shape[1] + 1`` slots (the last is :func:`collect`'s spare).
 
-    Returns the count, or ``-need`` if some list would overflow its capacity ``nl.shape[1]``.
-    Old neighbours are stamped with ``tag`` so that only genuinely new ones need room.
+    Returns the count, or ``-LISTS_FULL`` if some list would overflow its capacity
+    ``nl.shape[1]``, or ``-CELL_FULL`` if ``i`` moves into a cell whose row is full (both rare,
+    both recoverable: the caller makes room and retries). Old neighbours are stamped with
+    ``tag`` so that only genuinely new ones need room.
     """
     cap = nl.shape[1]
-    count = collect(i, p, anchor, reach, L, dim, bc, gi, gf, head, nxt, scratch)
+    if c != cellof[i] and ccount[c] >= crow.shape[1]:
+        return -CELL_FULL
+    count = collect(i, p, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cbuf, scratch)
     if count > cap:
-        return -count
+        return -LISTS_FULL
     for q in range(nn[i]):
         stamp[nl[i, q]] = tag
     for q in range(count):
         j = scratch[q]
         if stamp[j] != tag and nn[j] >= cap:
-            return -(cap + 1)
+            return -LISTS_FULL
     return count
 
 
 @njit(cache=True, inline="always")
-def commit_refresh(i, count, p, anchor, dim, gi, gf, bc, head, nxt, prv, cellof, nl, nn,
-                   scratch, stamp, tag):
-    """Re-anchor ``i`` at ``p``, move it to its new cell and install the planned list.
+def commit_refresh(i, count, p, c, anchor, dim, ccount, crow, cellof, nl, nn, scratch, stamp, tag):
+    """Re-anchor ``i`` at ``p``, move it to its new cell ``c`` and install the planned list.
 
     Old neighbours carry ``stamp == tag`` (from :func:`plan_refresh`). Most stay neighbours, and
     their lists already hold ``i``: only those that leave lose it, and only new ones gain it.
     """
     for k in range(dim):
         anchor[i, k] = p[k]
-    c = cell_of_point(p, dim, gi, gf, bc)
     if c != cellof[i]:
-        grid_remove(i, head, nxt, prv, cellof)
-        grid_insert(i, c, head, nxt, prv, cellof)
+        grid_remove(i, ccount, crow, cellof)
+        grid_insert(i, c, ccount, crow, cellof)
     for q in range(count):
         j = scratch[q]
         if stamp[j] == tag:
@@ -350,27 +403,29 @@ def commit_refresh(i, count, p, anchor, dim, gi, gf, bc, head, nxt, prv, cellof,
 
 
 @njit(cache=True, _nrt=False)
-def refresh(i, t, pos, vel, tloc, L, anchor, reach, skin, lead, p, gi, gf, head, nxt, prv, cellof,
-            nl, nn, scratch, stamp, tag, dim, bc):
+def refresh(i, t, pos, vel, tloc, L, anchor, reach, skin, lead, p, gi, gf, ccount, crow, cellof,
+            cbuf, nl, nn, scratch, stamp, tag, dim, bc):
     """Advance ``i`` to ``t``, re-anchor it (at :func:`~hsim.engine.events.anchor_point`) and
-    rebuild its list; False if a list is full.
+    rebuild its list; returns :data:`DONE`, or :data:`LISTS_FULL` or :data:`CELL_FULL` when
+    a neighbour list or the row of ``i``'s new cell has no room.
 
-    Nothing changes when it returns False (the caller grows the lists and retries). The event
+    Nothing changes unless it returns DONE (the caller makes room and retries). The event
     loop calls this rather than inlining it (a refresh is dominated by its scan of 3^d cells,
     so the call costs nothing measurable), with ``dim`` and ``bc`` as constants: one copy per
     (dimension, boundary), shared by the loop variants, which at η = 0.2 ran 2.5–3 % faster
     (N = 10^4) and 1.5 % (10^5) than one copy with both at run time.
     """
     anchor_point(i, t, pos, vel, tloc, skin, lead, L, dim, bc, p)
+    c = cell_of_point(p, dim, gi, gf, bc)
     tag[0] += 1
-    count = plan_refresh(i, p, anchor, reach, L, dim, bc, gi, gf, head, nxt, nl, nn, scratch,
-                         stamp, tag[0])
+    count = plan_refresh(i, p, c, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cellof, cbuf,
+                         nl, nn, scratch, stamp, tag[0])
     if count < 0:
-        return False
+        return -count
     advance(i, t, pos, vel, tloc, L, dim, bc)
-    commit_refresh(i, count, p, anchor, dim, gi, gf, bc, head, nxt, prv, cellof, nl, nn, scratch,
-                   stamp, tag[0])
-    return True
+    commit_refresh(i, count, p, c, anchor, dim, ccount, crow, cellof, nl, nn, scratch, stamp,
+                   tag[0])
+    return DONE
 
 
 @njit(cache=True)

@@ -24,7 +24,9 @@ ACCUM_NAMES = ("energy_dissipated", "virial", "energy_merged")
 # Status returned by a call of an engine's event loop.
 # MERGED: the next event is a contact that merges (the ``merge`` model); nothing of it is
 # applied, it stays first in the queue for the driver (:mod:`hsim.merge`).
-REACHED, BUDGET, GROW, INVALID, COLLAPSED, MERGED = range(6)
+# GROW, GROW_CELLS: a neighbour list, or the row of a cell of the fast engine's grid, needs
+# more room; nothing of the event was applied.
+REACHED, BUDGET, GROW, INVALID, COLLAPSED, MERGED, GROW_CELLS = range(7)
 NO_END = 2 ** 62  # an ``events_end`` that no run reaches
 
 

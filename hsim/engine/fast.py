@@ -15,16 +15,18 @@ engine does.
 """
 import numpy as np
 
-from ..boundary import PERIODIC, WALLS
+from ..boundary import OPEN, PERIODIC, WALLS
 from ..resolvers import USER
 from . import calendar, cells, order
 from .base import Engine
-from .events import COLLISIONS, EVENTS, GROW, NO_END, REACHED, REFRESHES, STALE
+from .events import COLLISIONS, EVENTS, GROW, GROW_CELLS, NO_END, REACHED, REFRESHES, STALE
 from .system import aligned_zeros
 from ..diagnostics import max_overlap_pairs
 from .loop import make_loop, predictor
 
 MAX_CELLS_PER_PARTICLE = 4
+ROW_SLOTS = 16  # most cell-row slots per particle before the grid is made coarser
+REGRID_MARGIN = 0.5  # an open grid made afresh mid-run reaches this far past the anchors
 ROWS = ("sort", "kept", "fixed")  # sorted now and at syncs; as given now; as given for good
 EVENT_RECORD = np.dtype([("t", "f8"), ("code", "i4"), ("pver", "i4"), ("ver", "i4"),
                          ("hpos", "i4"), ("next", "i4"), ("prev", "i4")])
@@ -71,8 +73,6 @@ class FastEngine(Engine):
         self.qi = np.zeros(7, np.int64)
         self.qf = np.zeros(2)
         self.nn = np.zeros(n, np.int32)
-        self.nxt = np.zeros(n, np.int32)
-        self.prv = np.zeros(n, np.int32)
         self.cellof = np.zeros(n, np.int32)
         self.stamp = np.zeros(n, np.int64)
         self.tag = np.zeros(1, np.int64)
@@ -82,10 +82,14 @@ class FastEngine(Engine):
         self.rebuild()
         self.run(0.0, 0)  # compile (or load from the on-disk cache) before the clock starts
         cells.spread_rows(self._nl_flat, 0, self.cap, self.cap, self.nn)  # and _grow's kernel
+        cells.bin_all(s.anchor, s.dim, s.bc, self.gi, self.gf, self.ccount, self.crow,
+                      self.cellof)  # and _grow_cells' (binning afresh changes nothing)
 
     # -- set-up ------------------------------------------------------------------------------
-    def _grid(self):
-        """Cell grid over the anchors: edges ≥ the largest neighbour distance, ≲ 4 cells/particle."""
+    def _grid(self, limit=None, margin=0.0):
+        """Cell grid over the anchors: edges ≥ the largest neighbour distance, at most ``limit``
+        cells (default: 4 per particle); an open grid reaches ``margin`` of its extent past the
+        anchors on every side. Its rows start empty."""
         s = self.s
         reach = float(s.reach.max()) if s.n else 1.0
         cmin = 2.0 * reach
@@ -99,36 +103,88 @@ class FastEngine(Engine):
         else:
             lo = s.anchor.min(axis=0)
             ext = np.maximum(s.anchor.max(axis=0) - lo, cmin)
+            lo = lo - margin * ext
+            ext = ext * (1.0 + 2.0 * margin)
         nc = np.maximum(np.floor(ext / cmin), 1).astype(np.int64)
-        limit = MAX_CELLS_PER_PARTICLE * max(s.n, 1)
-        while np.prod(nc) > limit:
+        if limit is None:
+            limit = MAX_CELLS_PER_PARTICLE * max(s.n, 1)
+        while np.prod(nc) > limit and np.any(nc > 1):
             nc = np.maximum(nc // 2, 1)
         gi[:s.dim] = nc
         gf[:s.dim] = lo
         gf[3:3 + s.dim] = ext / nc
-        self.gi, self.gf = gi, gf
-        self.head = np.full(int(np.prod(nc)), -1, np.int32)
+        self.gi, self.gf, self._margin = gi, gf, margin
+        self._rows(int(np.prod(nc)), cells.BLOCK)
+
+    def _rows(self, ncell, width):
+        """Empty cell rows: ``ncell`` of ``width`` slots (a multiple of ``cells.BLOCK``), and the
+        scan's buffer, which holds at least two rows."""
+        self.ccount = np.zeros(ncell, np.int32)
+        self.crow = None  # free the old rows first
+        self.crow = np.zeros((ncell, width), np.int32)
+        self.cbuf = np.zeros((2, max(256, 2 * width)), np.int32)
+
+    def _fit_rows(self, most, least=cells.BLOCK):
+        """Rows of at least ``least`` slots and room for ``most`` particles a cell (the count of
+        the last ``cells.bin_all``), binned afresh until every cell fits.
+
+        In an open grid, rows that would hold more than ``ROW_SLOTS`` slots a particle take a
+        coarser grid instead: clumps far apart leave most of its cells empty and crowd a few.
+        (In a box, a row's count is bounded by how many spheres pack into a cell, and the
+        neighbour lists of so dense a crowd take more room than the rows.)"""
+        s = self.s
+        while True:
+            width = max(least, _blocks(most))
+            ncell = self.ccount.shape[0]
+            if s.bc == OPEN and ncell > 1 and ncell * width > ROW_SLOTS * s.n + 4096:
+                self._grid(limit=max(ncell // 2, 1), margin=self._margin)
+            elif width != self.crow.shape[1]:
+                self._rows(ncell, width)
+            else:
+                return
+            most = cells.bin_all(s.anchor, s.dim, s.bc, self.gi, self.gf, self.ccount, self.crow,
+                                 self.cellof)
+
+    def _grow_cells(self):
+        """Room for a particle that moves into a full cell (status ``GROW_CELLS``).
+
+        An open grid with anchors past its edge (which crowd its edge cells) is laid afresh over
+        them, with a margin so that a spreading cloud needs few of these; otherwise the rows
+        are widened by half. Cells are only an index of the anchors: no neighbour list and no
+        event changes.
+        """
+        s = self.s
+        d = s.dim
+        hi = self.gf[:d] + self.gi[:d] * self.gf[3:3 + d]
+        if s.bc == OPEN and np.any((s.anchor < self.gf[:d]) | (s.anchor >= hi)):
+            self._grid(margin=REGRID_MARGIN)
+        else:
+            self._rows(self.ccount.shape[0], _blocks(1.5 * self.crow.shape[1]))
+        width = self.crow.shape[1]
+        self._fit_rows(cells.bin_all(s.anchor, d, s.bc, self.gi, self.gf, self.ccount, self.crow,
+                                     self.cellof), width)
 
     def rebuild(self):
         """Grid, neighbour lists, predictions and heap from scratch (at start and every sync)."""
         s = self.s
         self._grid()
-        start = np.zeros(self.head.shape[0] + 1, np.int32)  # the counting sort of build_all
+        start = np.zeros(self.ccount.shape[0] + 1, np.int32)  # the counting sort of build_all
         order = np.zeros(s.n, np.int32)
         while True:
             self.nl = None  # free the old lists first: two at once would set the peak memory
             self._nl_flat = None
             self._nl_flat = np.zeros(s.n * self.cap, np.int32)
             self.nl = self._nl_flat.reshape(s.n, self.cap)
-            need, room = self._build_all(
-                s.anchor, s.reach, s.L, self.gi, self.gf, self.head, self.nxt, self.prv,
-                self.cellof, self.nl, self.nn, start, order, self._cand, self._cidx, self._ok,
+            need, room, most = self._build_all(
+                s.anchor, s.reach, s.L, self.gi, self.gf, self.ccount, self.crow, self.cellof,
+                self.nl, self.nn, start, order, self._cand, self._cidx, self._ok,
                 np.zeros(self.cap + 1, np.int32))
             if room > self._cidx.shape[0]:
                 self._candidates(room)
             elif need <= self.cap:
                 break
             self.cap = max(self.cap, need + 4)
+        self._fit_rows(most)
         self.scratch = np.zeros(self.cap + 1, np.int32)  # + collect's spare slot
         self._predict_all(s.pos, s.vel, s.tloc, s.rad, s.L, s.anchor, s.skin, self.ev_t,
                           self.ev_code, self.ev_pver, self.ver, self.nl, self.nn)
@@ -232,13 +288,16 @@ class FastEngine(Engine):
                 self.heap, self.hkey, self.hpos, self.bnext, self.bprev, self.bhead, self.qi,
                 self.qf,
                 self.nl, self.nn, self.scratch, self.stamp, self.tag, self.gi, self.gf,
-                self.head, self.nxt, self.prv, self.cellof,
+                self.ccount, self.crow, self.cellof, self.cbuf,
                 s.cstate, s.cint, self._cparams, self._tc_params, self._creport,
                 s.counters, s.accum, self.log_i, self.log_j, self.log_t, self.work, self.origin,
                 float(t_end), left, int(events_end))
-            if status != GROW:
+            if status == GROW:
+                self._grow()
+            elif status == GROW_CELLS:
+                self._grow_cells()
+            else:
                 return status
-            self._grow()
 
     def inherit_log(self, old):
         """Continue the collision log of ``old``, the engine this one replaces (after a merge)."""
@@ -280,3 +339,8 @@ def _popped(counters):
     """Events the loop has taken off the queue: collisions and wall events, refreshes and
     stale events (its ``done``)."""
     return int(counters[EVENTS] + counters[REFRESHES] + counters[STALE])
+
+
+def _blocks(slots):
+    """``slots`` rounded up to whole blocks of ``cells.BLOCK`` (at least one)."""
+    return max(1, int(np.ceil(slots / cells.BLOCK))) * cells.BLOCK

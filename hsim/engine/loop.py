@@ -18,14 +18,14 @@ Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)
     pos, vel, tloc, rad, mass, spin, params, L, e_wall, anchor, skin, reach, lead  system
     ev_t, ev_code, ev_pver, ver, ncoll                                          events
     heap, hkey, hpos, bnext, bprev, bhead, qi, qf                               queue (calendar)
-    nl, nn, scratch, stamp, tag, gi, gf, head, nxt, prv, cellof                 neighbour search
+    nl, nn, scratch, stamp, tag, gi, gf, ccount, crow, cellof, cbuf            neighbour search
     cstate, cint, cparams, tc_params, creport                  collapse (hsim.engine.collapse)
     counters, accum, log_i, log_j, log_t, work (2, d), origin, t_end, budget, events_end
 
 It returns a status from :mod:`hsim.engine.events`: ``REACHED`` (next event at or past
 ``t_end``), ``BUDGET`` (``budget`` events of any kind processed, or the collisions and wall
-events counted in ``counters[EVENTS]`` reached ``events_end``), ``GROW`` (a neighbour list
-needs more room; nothing of that event was applied), ``INVALID`` (a non-finite event time) or
+events counted in ``counters[EVENTS]`` reached ``events_end``), ``GROW`` or ``GROW_CELLS`` (a
+neighbour list or a cell's row needs more room; nothing of that event was applied), ``INVALID`` (a non-finite event time) or
 ``COLLAPSED`` (the collision just applied completed a collapse burst; ``creport`` says where)
 or ``MERGED`` (the first event of the heap is a merging contact, left unapplied for the driver).
 """
@@ -40,9 +40,9 @@ from ..predict import pair_time_before, refresh_time
 from ..resolvers import MERGE, USER, builtin_kernel, merges
 from . import calendar, cells, collapse
 from .prefetch import prefetch_row
-from .events import (BUDGET, COLLAPSED, COLLISIONS, DISSIPATED, EVENTS, GROW, INVALID, MERGED,
-                     REACHED, REFRESHES, STALE, VIRIAL, WALL_EVENTS, advance, contact_normal,
-                     normal_speed, virial)
+from .events import (BUDGET, COLLAPSED, COLLISIONS, DISSIPATED, EVENTS, GROW, GROW_CELLS,
+                     INVALID, MERGED, REACHED, REFRESHES, STALE, VIRIAL, WALL_EVENTS, advance,
+                     contact_normal, normal_speed, virial)
 
 @functools.cache
 def make_loop(dim, bc, kernel_id, user_kernel=None, collapse_mode=0):
@@ -142,7 +142,7 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
     @njit(cache=True, _nrt=False)
     def run(pos, vel, tloc, rad, mass, spin, params, L, e_wall, anchor, skin, reach, lead,
             ev_t, ev_code, ev_pver, ver, ncoll, heap, hkey, hpos, bnext, bprev, bhead, qi, qf,
-            nl, nn, scratch, stamp, tag, gi, gf, head, nxt, prv, cellof,
+            nl, nn, scratch, stamp, tag, gi, gf, ccount, crow, cellof, cbuf,
             cstate, cint, cparams, tc_params, creport,
             counters, accum, log_i, log_j, log_t, work, origin, t_end, budget, events_end):
         n = pos.shape[0]
@@ -221,10 +221,11 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
                 counters[WALL_EVENTS] += 1
                 counters[EVENTS] += 1
             else:
-                if not cells.refresh(i, t, pos, vel, tloc, L, anchor, reach, skin, lead, p, gi,
-                                     gf, head, nxt, prv, cellof, nl, nn, scratch, stamp, tag,
-                                     DIM, BC):
-                    return GROW
+                full = cells.refresh(i, t, pos, vel, tloc, L, anchor, reach, skin, lead, p, gi,
+                                     gf, ccount, crow, cellof, cbuf, nl, nn, scratch, stamp, tag,
+                                     DIM, BC)
+                if full != cells.DONE:
+                    return GROW if full == cells.LISTS_FULL else GROW_CELLS
                 ver[i] += 1
                 counters[REFRESHES] += 1
             done += 1

@@ -8,7 +8,8 @@ each other's arithmetic. There are three places:
   η = 0.5, that made a prediction 18 % faster in a microbenchmark (N = 10^4: 6 %);
 - the loop prefetches the records and list rows of the next two events' particles (heap slots
   1 and 2), one event ahead;
-- a cell scan prefetches the first anchor of every cell before it walks the cells' lists.
+- a cell scan prefetches the anchors of all its candidates (the rows of its cells, copied
+  into one buffer) before it tests them.
 
 A prefetch never changes a result: it is only a hint, and nothing is written.
 """
