@@ -12,6 +12,10 @@ from ._jitcache import configure_cache as _configure_cache  # noqa: E402
 
 _configure_cache()
 
+from ._malloc import fix_mmap_threshold as _fix_mmap_threshold  # noqa: E402
+
+_fix_mmap_threshold()  # large arrays freed go back to the system (peak RSS = memory in use)
+
 from .collapse import CollapseError  # noqa: E402
 from .simulation import Simulation, SimulationError  # noqa: E402
 from .scene import Scene, load_scene  # noqa: E402
