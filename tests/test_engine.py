@@ -81,11 +81,18 @@ def test_grazing_incidence(offset):
     assert kinetic_energy(s) == pytest.approx(0.5, rel=1e-15)
 
 
+def lattice_gas(spacing, seed):
+    """512 unit spheres on a simple cubic lattice of the given spacing in a periodic cube,
+    Maxwellian velocities."""
+    rng = np.random.default_rng(seed)
+    x = (np.stack(np.meshgrid(*[np.arange(8)] * 3, indexing="ij"), -1).reshape(-1, 3) + 0.5)
+    x *= spacing
+    return System.from_particles(3, "periodic", [8 * spacing] * 3, x, rng.normal(size=x.shape),
+                                 np.full(len(x), 0.5), np.ones(len(x)))
+
+
 def test_neighbour_lists_grown_in_place_keep_every_row():
-    rng = np.random.default_rng(5)
-    x = (np.stack(np.meshgrid(*[np.arange(8)] * 3, indexing="ij"), -1).reshape(-1, 3) + 0.5) * 1.2
-    s = System.from_particles(3, "periodic", [9.6] * 3, x, rng.normal(size=x.shape),
-                              np.full(len(x), 0.5), np.ones(len(x)))
+    s = lattice_gas(1.2, seed=5)
     eng = FastEngine(s, Elastic())
     rows = [eng.nl[i, :eng.nn[i]].copy() for i in range(s.n)]
     old = eng.cap
@@ -126,10 +133,7 @@ def test_a_run_pops_exactly_its_budget_across_list_growth():
     # Lists cut to their longest row: the first refresh that lengthens one returns GROW, and
     # the engine grows them and goes on. The events popped still add up to the budget.
     from hsim.engine.events import EVENTS, REFRESHES, STALE
-    rng = np.random.default_rng(8)
-    x = (np.stack(np.meshgrid(*[np.arange(8)] * 3, indexing="ij"), -1).reshape(-1, 3) + 0.5) * 1.3
-    s = System.from_particles(3, "periodic", [10.4] * 3, x, rng.normal(size=x.shape),
-                              np.full(len(x), 0.5), np.ones(len(x)))
+    s = lattice_gas(1.3, seed=8)
     eng = FastEngine(s, Elastic())
     m = int(eng.nn.max())
     flat = np.zeros(s.n * m, np.int32)  # owns its data, as _grow's resize needs
