@@ -126,7 +126,8 @@ class FastEngine(Engine):
 
     def _fit_rows(self, most, least=cells.BLOCK):
         """Rows of at least ``least`` slots and room for ``most`` particles a cell (the count of
-        the last ``cells.bin_all``), binned afresh until every cell fits.
+        the last ``cells.bin_all``; any count is safe when ``least`` differs from the rows'
+        width, as they are then laid and binned afresh), binned afresh until every cell fits.
 
         In an open grid, rows that would hold more than ``ROW_SLOTS`` slots a particle take a
         coarser grid instead: clumps far apart leave most of its cells empty and crowd a few.
@@ -158,11 +159,10 @@ class FastEngine(Engine):
         hi = self.gf[:d] + self.gi[:d] * self.gf[3:3 + d]
         if s.bc == OPEN and np.any((s.anchor < self.gf[:d]) | (s.anchor >= hi)):
             self._grid(margin=REGRID_MARGIN)
-        else:
-            self._rows(self.ccount.shape[0], _blocks(1.5 * self.crow.shape[1]))
-        width = self.crow.shape[1]
-        self._fit_rows(cells.bin_all(s.anchor, d, s.bc, self.gi, self.gf, self.ccount, self.crow,
-                                     self.cellof), width)
+            self._fit_rows(cells.bin_all(s.anchor, d, s.bc, self.gi, self.gf, self.ccount,
+                                         self.crow, self.cellof))
+        else:  # rows of a new width: _fit_rows lays them and bins afresh
+            self._fit_rows(0, least=_blocks(1.5 * self.crow.shape[1]))
 
     def rebuild(self):
         """Grid, neighbour lists, predictions and heap from scratch (at start and every sync)."""

@@ -25,8 +25,8 @@ Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)
 It returns a status from :mod:`hsim.engine.events`: ``REACHED`` (next event at or past
 ``t_end``), ``BUDGET`` (``budget`` events of any kind processed, or the collisions and wall
 events counted in ``counters[EVENTS]`` reached ``events_end``), ``GROW`` or ``GROW_CELLS`` (a
-neighbour list or a cell's row needs more room; nothing of that event was applied), ``INVALID`` (a non-finite event time) or
-``COLLAPSED`` (the collision just applied completed a collapse burst; ``creport`` says where)
+neighbour list or a cell's row needs more room; nothing of that event was applied),
+``INVALID`` (a non-finite event time) or ``COLLAPSED`` (the collision just applied completed a collapse burst; ``creport`` says where)
 or ``MERGED`` (the first event of the heap is a merging contact, left unapplied for the driver).
 """
 import functools
