@@ -30,16 +30,28 @@ def contact_dt(r2, b, v2, s2):
 
 
 @njit(cache=True, inline="always")
-def _relative(i, j, pos, vel, tloc, L, dim, bc):
-    """``(t0, r², r·v, v²)`` of ``j`` relative to ``i`` at ``t0 = max(t_i, t_j)``, minimum image."""
-    t0 = max(tloc[i], tloc[j])
+def _relative(i, j, pos, vel, tloc, L, dim, bc, current=False):
+    """``(t0, r², r·v, v²)`` of ``j`` relative to ``i`` at ``t0 = max(t_i, t_j)``, minimum image.
+
+    ``current`` (a compile-time constant) promises ``t_i ≥ t_j``, as for a particle just moved
+    to the time of its event: then ``t0 = t_i`` and ``i`` is not advanced, which is the same
+    bits (``x + v·0 = x``) for fewer operations and registers.
+    """
+    if current:
+        t0 = tloc[i]
+    else:
+        t0 = max(tloc[i], tloc[j])
     dti = t0 - tloc[i]
     dtj = t0 - tloc[j]
     r2 = 0.0
     b = 0.0
     v2 = 0.0
     for k in range(dim):
-        dx = min_image((pos[j, k] + vel[j, k] * dtj) - (pos[i, k] + vel[i, k] * dti), L[k], bc)
+        if current:
+            xi = pos[i, k]
+        else:
+            xi = pos[i, k] + vel[i, k] * dti
+        dx = min_image((pos[j, k] + vel[j, k] * dtj) - xi, L[k], bc)
         dv = vel[j, k] - vel[i, k]
         r2 += dx * dx
         b += dx * dv
@@ -68,10 +80,24 @@ def pair_time_before(i, j, best, pos, vel, tloc, rad, L, dim, bc):
 
     The root is skipped (Smallenburg 2022) when even the lower bound ``dt ≥ c/(−2b)`` (the
     denominator ``−b + √(b² − v²c)`` is at most ``−2b``) lies beyond ``best``. The bound is
-    widened by a relative 1e-10 and by 1e-15 |best|, more than the rounding of both sides
-    and of ``t0 + dt``, so a time that would have tied with or beaten ``best`` is never skipped.
+    widened by a relative 1e-10 and by :func:`skip_slack` ``(best)``, more than the rounding of
+    both sides and of ``t0 + dt``, so a time that would have tied with or beaten ``best`` is
+    never skipped.
     """
-    t0, r2, b, v2 = _relative(i, j, pos, vel, tloc, L, dim, bc)
+    return pair_time_within(i, j, best, skip_slack(best), pos, vel, tloc, rad, L, dim, bc, False)
+
+
+@njit(cache=True)
+def skip_slack(best):
+    """The absolute widening ``1e-15 |best| + 1e-300`` of :func:`pair_time_before`'s bound."""
+    return abs(best) * 1e-15 + 1e-300
+
+
+@njit(cache=True, inline="always")
+def pair_time_within(i, j, best, slack, pos, vel, tloc, rad, L, dim, bc, current):
+    """:func:`pair_time_before` with its slack ``skip_slack(best)`` given, which a prediction
+    computes once for all its pairs, and ``current`` as in :func:`_relative` (constants)."""
+    t0, r2, b, v2 = _relative(i, j, pos, vel, tloc, L, dim, bc, current)
     s = rad[i] + rad[j]
     # pair_time's rescue, written out: calling pair_time doubled the compile time, and a shared
     # helper cost 8 % in the event loop (one run, N = 10^4, eta = 0.5)
@@ -84,7 +110,7 @@ def pair_time_before(i, j, best, pos, vel, tloc, rad, L, dim, bc):
     # One test rejects receding pairs too: for b ≥ 0 the right side is ≤ 0 < c (apart from
     # touching pairs and b = 0 with best = inf, which contact_dt sends to inf). A separate
     # b ≥ 0 test is a coin-flip branch, mispredicted for half of all pairs.
-    if c > -2.0 * b * ((best - t0) * (1.0 + 1e-10) + abs(best) * 1e-15 + 1e-300):
+    if c > -2.0 * b * ((best - t0) * (1.0 + 1e-10) + slack):
         return np.inf
     return t0 + contact_dt(r2, b, v2, s * s)
 

@@ -14,7 +14,7 @@ import pytest
 import hsim
 from hsim import boundary
 from hsim.boundary import OPEN, PERIODIC, WALLS
-from hsim.predict import contact_dt, pair_time, pair_time_before
+from hsim.predict import contact_dt, pair_time, pair_time_before, pair_time_within, skip_slack
 
 INF = math.inf
 
@@ -213,6 +213,30 @@ def test_pair_time_is_the_same_bit_for_bit_asked_either_way_round(bc):
         assert t01 == t10
         touching += t01 < INF
     assert touching > 100  # 111 of the 2000 pairs touch in the open box
+
+
+@pytest.mark.parametrize("bc", [OPEN, PERIODIC])
+def test_current_form_is_the_same_bits_when_i_is_at_the_later_time(bc):
+    """``pair_time_within(..., current=True)``, which does not advance ``i``, is
+    :func:`pair_time_before` bit for bit whenever ``t_i ≥ t_j`` (a particle at its event's time
+    asking its neighbours), including the tiny-speed rescue and skipped roots."""
+    rng = np.random.default_rng(13)
+    L = np.full(3, 5.0)
+    touching = skipped = 0
+    for _ in range(3000):
+        pos = rng.uniform(0, 5.0, (2, 3))
+        vel = rng.normal(size=(2, 3)) * 10.0 ** rng.uniform(-150, 2)
+        vel[1] += (pos[0] - pos[1]) * rng.uniform(0, 2) * np.abs(vel).max()  # mostly closing
+        tloc = np.sort(rng.uniform(0, 1e3, 2))[::-1] * (rng.random() < 0.8)  # t_i ≥ t_j
+        rad = rng.uniform(0.1, 1.0, 2)
+        t = pair_time(0, 1, pos, vel, tloc, rad, L, 3, bc)
+        for best in (INF, t, tloc[0] + rng.exponential()):
+            fast = pair_time_within(0, 1, best, skip_slack(best), pos, vel, tloc, rad, L, 3, bc,
+                                    True)
+            assert fast == pair_time_before(0, 1, best, pos, vel, tloc, rad, L, 3, bc)
+            skipped += fast == INF and t < INF
+        touching += t < INF
+    assert touching > 300 and skipped > 100, (touching, skipped)
 
 
 # --- numerical stability near contact --------------------------------------------------------

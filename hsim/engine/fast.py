@@ -282,7 +282,7 @@ class FastEngine(Engine):
             # often the lists grow never changes where a run stops
             left = int(budget) - (_popped(s.counters) - popped)
             status = self._run(
-                s.pos, s.vel, s.tloc, s.rad, s.mass, s.spin, self.resolver.params, s.L,
+                s.rec, s.mass, s.spin, self.resolver.params, s.L,
                 s.e_wall, s.anchor, s.skin, s.reach, s.lead,
                 self.ev_t, self.ev_code, self.ev_pver, self.ver, s.ncoll,
                 self.heap, self.hkey, self.hpos, self.bnext, self.bprev, self.bhead, self.qi,

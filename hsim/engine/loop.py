@@ -36,7 +36,7 @@ from numba import njit
 
 from .. import boundary
 from ..boundary import WALLS
-from ..predict import pair_time_before, refresh_time
+from ..predict import pair_time_before, pair_time_within, refresh_time, skip_slack
 from ..resolvers import MERGE, USER, builtin_kernel, merges
 from . import calendar, cells, collapse
 from .prefetch import prefetch_row
@@ -75,19 +75,34 @@ def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver
     m = nn[i]
     for q in range(m):  # start every neighbour's record loading (their indices defeat the
         prefetch_row(pos, nl[i, q])  # hardware prefetcher); the pair loop then finds them in cache
-    for q in range(m):
-        j = nl[i, q]
-        # the same bits as the reference's (lower, higher): the pair time is symmetric
-        t = pair_time_before(ui, np.uint32(j), best, pos, vel, tloc, rad, L, dim, bc)
-        if t < best or (t == best and j < code):
-            best = t
-            code = j
+    # After its collision or refresh, i is at now, which no other local time passes: its pairs
+    # then take the shorter form; only a stale event's particle is behind
+    if tloc[i] == now:
+        best, code = _best_pair(ui, best, code, m, pos, vel, tloc, rad, L, nl, dim, bc, True)
+    else:
+        best, code = _best_pair(ui, best, code, m, pos, vel, tloc, rad, L, nl, dim, bc, False)
     if best < now:  # only in degenerate round-off; never schedule into the past
         best = now
     ev_t[i] = best
     ev_code[i] = code
     if code < n:
         ev_pver[i] = ver[code]
+
+
+@njit(cache=True, inline="always")
+def _best_pair(ui, best, code, m, pos, vel, tloc, rad, L, nl, dim, bc, current):
+    """The lexicographic least ``(t, j)`` of ``(best, code)`` and ``ui``'s ``m`` listed pairs."""
+    slack = skip_slack(best)
+    for q in range(m):
+        j = nl[ui, q]
+        # the same bits as the reference's (lower, higher): the pair time is symmetric
+        t = pair_time_within(ui, np.uint32(j), best, slack, pos, vel, tloc, rad, L, dim, bc,
+                             current)
+        if t < best or (t == best and j < code):
+            best = t
+            code = j
+            slack = skip_slack(best)
+    return best, code
 
 
 @functools.cache
@@ -140,11 +155,17 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
     # _nrt=False: the loop allocates nothing, and without it numba wraps every array that the
     # inlined kernels touch in atomic reference counting, which cost more than the physics.
     @njit(cache=True, _nrt=False)
-    def run(pos, vel, tloc, rad, mass, spin, params, L, e_wall, anchor, skin, reach, lead,
+    def run(rec, mass, spin, params, L, e_wall, anchor, skin, reach, lead,
             ev_t, ev_code, ev_pver, ver, ncoll, heap, hkey, hpos, bnext, bprev, bhead, qi, qf,
             nl, nn, scratch, stamp, tag, gi, gf, ccount, crow, cellof, cbuf,
             cstate, cint, cparams, tc_params, creport,
             counters, accum, log_i, log_j, log_t, work, origin, t_end, budget, events_end):
+        # The views of the one record per particle, taken here rather than passed: the four
+        # then share one base and one stride, where passed views each brought their own
+        pos = rec[:, :DIM]
+        vel = rec[:, DIM:2 * DIM]
+        tloc = rec[:, 2 * DIM]
+        rad = rec[:, 2 * DIM + 1]
         n = pos.shape[0]
         nvec = work[0]
         p = work[1]

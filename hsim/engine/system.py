@@ -70,6 +70,7 @@ class System:
         rad[:] = self.rad
         tloc[:] = 0.0 if self.tloc is None else self.tloc
         self.pos, self.vel, self.tloc, self.rad = pos, vel, tloc, rad
+        self.rec = rec
         self.mass = np.array(self.mass, dtype=np.float64)  # its own: permute moves rows in place
         if self.skin is None:
             self.skin = choose_skin(self.rad, self.L, self.bc)
