@@ -160,6 +160,15 @@ def test_pair_time_uses_the_sum_of_unequal_radii():
     assert t == pytest.approx(3.5, rel=1e-15)
 
 
+def closing_pair(rng, edge, lo, hi):
+    """Two random 3D positions in ``[0, edge)`` and velocities of scale ``10^U(lo, hi)``, the
+    second's pushed towards the first, so that most such pairs approach."""
+    pos = rng.uniform(0, edge, (2, 3))
+    vel = rng.normal(size=(2, 3)) * 10.0 ** rng.uniform(lo, hi)
+    vel[1] += (pos[0] - pos[1]) * rng.uniform(0, 2) * np.abs(vel).max()
+    return pos, vel
+
+
 @pytest.mark.parametrize("bc", [OPEN, PERIODIC])
 def test_bounded_pair_time_is_pair_time_or_certainly_later(bc):
     """``pair_time_before`` skips the root only for times beyond ``best``, never for a tie.
@@ -171,9 +180,7 @@ def test_bounded_pair_time_is_pair_time_or_certainly_later(bc):
     L = np.full(3, 6.0)
     skipped = kept = 0
     for _ in range(3000):
-        pos = rng.uniform(0, 6.0, (2, 3))
-        vel = rng.normal(size=(2, 3)) * 10.0 ** rng.uniform(-6, 3)
-        vel[1] += (pos[0] - pos[1]) * rng.uniform(0, 2) * np.abs(vel).max()  # mostly closing
+        pos, vel = closing_pair(rng, 6.0, -6, 3)
         tloc = rng.uniform(0, 1e6, 2) * (rng.random() < 0.5)
         rad = rng.uniform(0.2, 1.0, 2)
         if rng.random() < 0.3:  # head on, nearly touching: the bound c/(−2b) is nearly exact
@@ -224,9 +231,7 @@ def test_current_form_is_the_same_bits_when_i_is_at_the_later_time(bc):
     L = np.full(3, 5.0)
     touching = skipped = 0
     for _ in range(3000):
-        pos = rng.uniform(0, 5.0, (2, 3))
-        vel = rng.normal(size=(2, 3)) * 10.0 ** rng.uniform(-150, 2)
-        vel[1] += (pos[0] - pos[1]) * rng.uniform(0, 2) * np.abs(vel).max()  # mostly closing
+        pos, vel = closing_pair(rng, 5.0, -150, 2)
         tloc = np.sort(rng.uniform(0, 1e3, 2))[::-1] * (rng.random() < 0.8)  # t_i ≥ t_j
         rad = rng.uniform(0.1, 1.0, 2)
         t = pair_time(0, 1, pos, vel, tloc, rad, L, 3, bc)

@@ -15,12 +15,15 @@ variants of a dimension and boundary). That cut a loop variant from ~19 s to ~6 
 
 Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)::
 
-    pos, vel, tloc, rad, mass, spin, params, L, e_wall, anchor, skin, reach, lead  system
+    rec, mass, spin, params, L, e_wall, anchor, skin, reach, lead               system
     ev_t, ev_code, ev_pver, ver, ncoll                                          events
     heap, hkey, hpos, bnext, bprev, bhead, qi, qf                               queue (calendar)
     nl, nn, scratch, stamp, tag, gi, gf, ccount, crow, cellof, cbuf            neighbour search
     cstate, cint, cparams, tc_params, creport                  collapse (hsim.engine.collapse)
     counters, accum, log_i, log_j, log_t, work (2, d), origin, t_end, budget, events_end
+
+``rec`` is :class:`hsim.engine.system.System`'s record array, of which the loop takes the
+``pos``, ``vel``, ``tloc`` and ``rad`` views itself.
 
 It returns a status from :mod:`hsim.engine.events`: ``REACHED`` (next event at or past
 ``t_end``), ``BUDGET`` (``budget`` events of any kind processed, or the collisions and wall

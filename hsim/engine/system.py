@@ -22,7 +22,8 @@ class System:
     """Particle arrays at their own local times, relative to a time origin.
 
     ``pos``, ``vel``, ``tloc`` and ``rad`` are strided views of one record per particle
-    (:func:`particle_records`), so that predicting against a neighbour touches one cache line.
+    (:func:`particle_records`), so that predicting against a neighbour touches one cache line;
+    ``rec`` is that array, which the fast engine's loop takes whole.
 
     ``pos[i]`` is particle ``i``'s position at origin-relative time ``tloc[i]``; ``anchor[i]`` is
     where it was last refreshed to (``lead·skin[i]`` ahead of where it then was, along its
