@@ -84,7 +84,8 @@ def pair_time_before(i, j, best, pos, vel, tloc, rad, L, dim, bc):
     both sides and of ``t0 + dt``, so a time that would have tied with or beaten ``best`` is
     never skipped.
     """
-    return pair_time_within(i, j, best, skip_slack(best), pos, vel, tloc, rad, L, dim, bc, False)
+    return pair_time_within(i, j, best, skip_slack(best), 0.0, pos, vel, tloc, rad, L, dim, bc,
+                            False)
 
 
 @njit(cache=True)
@@ -93,10 +94,21 @@ def skip_slack(best):
     return abs(best) * 1e-15 + 1e-300
 
 
+@njit(cache=True)
+def skip_horizon(best, t0, slack):
+    """How far past ``t0`` a root may lie and not be skipped: ``(best − t0)(1 + 1e-10) + slack``."""
+    return (best - t0) * (1.0 + 1e-10) + slack
+
+
 @njit(cache=True, inline="always")
-def pair_time_within(i, j, best, slack, pos, vel, tloc, rad, L, dim, bc, current):
+def pair_time_within(i, j, best, slack, horizon, pos, vel, tloc, rad, L, dim, bc, current):
     """:func:`pair_time_before` with its slack ``skip_slack(best)`` given, which a prediction
-    computes once for all its pairs, and ``current`` as in :func:`_relative` (constants)."""
+    computes once for all its pairs, and ``current`` as in :func:`_relative` (constants).
+
+    With ``current`` every pair starts from ``t0 = t_i``, so the caller also gives the bound
+    ``horizon = skip_horizon(best, t_i, slack)``, computed only when ``best`` changes;
+    otherwise ``horizon`` is unused and the bound is formed per pair.
+    """
     t0, r2, b, v2 = _relative(i, j, pos, vel, tloc, L, dim, bc, current)
     s = rad[i] + rad[j]
     # pair_time's rescue, written out: calling pair_time doubled the compile time, and a shared
@@ -110,7 +122,9 @@ def pair_time_within(i, j, best, slack, pos, vel, tloc, rad, L, dim, bc, current
     # One test rejects receding pairs too: for b ≥ 0 the right side is ≤ 0 < c (apart from
     # touching pairs and b = 0 with best = inf, which contact_dt sends to inf). A separate
     # b ≥ 0 test is a coin-flip branch, mispredicted for half of all pairs.
-    if c > -2.0 * b * ((best - t0) * (1.0 + 1e-10) + slack):
+    if not current:
+        horizon = skip_horizon(best, t0, slack)
+    if c > -2.0 * b * horizon:
         return np.inf
     return t0 + contact_dt(r2, b, v2, s * s)
 

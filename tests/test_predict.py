@@ -14,7 +14,8 @@ import pytest
 import hsim
 from hsim import boundary
 from hsim.boundary import OPEN, PERIODIC, WALLS
-from hsim.predict import contact_dt, pair_time, pair_time_before, pair_time_within, skip_slack
+from hsim.predict import (contact_dt, pair_time, pair_time_before, pair_time_within, skip_horizon,
+                          skip_slack)
 
 INF = math.inf
 
@@ -224,9 +225,10 @@ def test_pair_time_is_the_same_bit_for_bit_asked_either_way_round(bc):
 
 @pytest.mark.parametrize("bc", [OPEN, PERIODIC])
 def test_current_form_is_the_same_bits_when_i_is_at_the_later_time(bc):
-    """``pair_time_within(..., current=True)``, which does not advance ``i``, is
-    :func:`pair_time_before` bit for bit whenever ``t_i ≥ t_j`` (a particle at its event's time
-    asking its neighbours), including the tiny-speed rescue and skipped roots."""
+    """``pair_time_within(..., current=True)``, which does not advance ``i`` and takes its bound
+    ``skip_horizon`` from the caller, is :func:`pair_time_before` bit for bit whenever
+    ``t_i ≥ t_j`` (a particle at its event's time asking its neighbours), including the
+    tiny-speed rescue and skipped roots."""
     rng = np.random.default_rng(13)
     L = np.full(3, 5.0)
     touching = skipped = 0
@@ -236,7 +238,9 @@ def test_current_form_is_the_same_bits_when_i_is_at_the_later_time(bc):
         rad = rng.uniform(0.1, 1.0, 2)
         t = pair_time(0, 1, pos, vel, tloc, rad, L, 3, bc)
         for best in (INF, t, tloc[0] + rng.exponential()):
-            fast = pair_time_within(0, 1, best, skip_slack(best), pos, vel, tloc, rad, L, 3, bc,
+            slack = skip_slack(best)
+            horizon = skip_horizon(best, tloc[0], slack)  # as the loop forms it, once per best
+            fast = pair_time_within(0, 1, best, slack, horizon, pos, vel, tloc, rad, L, 3, bc,
                                     True)
             assert fast == pair_time_before(0, 1, best, pos, vel, tloc, rad, L, 3, bc)
             skipped += fast == INF and t < INF

@@ -23,7 +23,8 @@ Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)
     counters, accum, log_i, log_j, log_t, work (2, d), origin, t_end, budget, events_end
 
 ``rec`` is :class:`hsim.engine.system.System`'s record array, of which the loop takes the
-``pos``, ``vel``, ``tloc`` and ``rad`` views itself.
+``pos``, ``vel``, ``tloc`` and ``rad`` views itself; its rows must be ``2d + 2`` contiguous
+float64 (``system.particle_records``), or the loop returns ``INVALID`` at once.
 
 It returns a status from :mod:`hsim.engine.events`: ``REACHED`` (next event at or past
 ``t_end``), ``BUDGET`` (``budget`` events of any kind processed, or the collisions and wall
@@ -39,7 +40,8 @@ from numba import njit
 
 from .. import boundary
 from ..boundary import WALLS
-from ..predict import pair_time_before, pair_time_within, refresh_time, skip_slack
+from ..predict import (pair_time_before, pair_time_within, refresh_time, skip_horizon,
+                       skip_slack)
 from ..resolvers import MERGE, USER, builtin_kernel, merges
 from . import calendar, cells, collapse
 from .prefetch import prefetch_row
@@ -96,15 +98,18 @@ def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver
 def _best_pair(ui, best, code, m, pos, vel, tloc, rad, L, nl, dim, bc, current):
     """The lexicographic least ``(t, j)`` of ``(best, code)`` and ``ui``'s ``m`` listed pairs."""
     slack = skip_slack(best)
+    horizon = skip_horizon(best, tloc[ui], slack) if current else 0.0
     for q in range(m):
         j = nl[ui, q]
         # the same bits as the reference's (lower, higher): the pair time is symmetric
-        t = pair_time_within(ui, np.uint32(j), best, slack, pos, vel, tloc, rad, L, dim, bc,
-                             current)
+        t = pair_time_within(ui, np.uint32(j), best, slack, horizon, pos, vel, tloc, rad, L,
+                             dim, bc, current)
         if t < best or (t == best and j < code):
             best = t
             code = j
             slack = skip_slack(best)
+            if current:
+                horizon = skip_horizon(best, tloc[ui], slack)
     return best, code
 
 
@@ -163,6 +168,10 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
             nl, nn, scratch, stamp, tag, gi, gf, ccount, crow, cellof, cbuf,
             cstate, cint, cparams, tc_params, creport,
             counters, accum, log_i, log_j, log_t, work, origin, t_end, budget, events_end):
+        # Rows of 2d + 2 contiguous float64, as System makes them; the test is never taken, but
+        # after it LLVM knows the row stride, a shift in place of a multiply by a spilled value
+        if rec.strides[0] != 8 * (2 * DIM + 2) or rec.strides[1] != 8:
+            return INVALID
         # The views of the one record per particle, taken here rather than passed: the four
         # then share one base and one stride, where passed views each brought their own
         pos = rec[:, :DIM]
