@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from hsim.engine import cells
 from hsim.engine.fast import FastEngine
 from hsim.engine.events import COLLISIONS
 from hsim.engine.system import System
@@ -65,6 +66,26 @@ def test_rebuilt_lists_are_exactly_the_all_pairs_neighbours(dim, kind, spread):
     assert s.counters[COLLISIONS] > 0
     eng.sync(eng.origin + float(s.tloc.max()))
     assert engine_lists(eng) == all_pairs_lists(s)
+
+
+@pytest.mark.parametrize("dim, kind, spread", [(1, "open", 0.3), (2, "periodic", 0.0),
+                                               (3, "periodic", 0.6), (3, "walls", 0.0)])
+def test_a_scan_finds_the_all_pairs_neighbours_in_records_or_plain_arrays(dim, kind, spread):
+    """``cells.collect`` around each anchor, over the engine's records (whose strides its test
+    specialises on) and over plain copies of the anchors and reaches (the general path)."""
+    s = scene(dim, kind, 300, seed=7 + dim, spread=spread, box=450.0 if dim == 1 else None)
+    eng = FastEngine(s, Elastic())
+    eng.run(np.inf, 10 * s.n)  # anchors off their starting points
+    want = all_pairs_lists(s)
+    plain = np.ascontiguousarray(s.anchor), np.ascontiguousarray(s.reach)
+    assert plain[0].strides[0] != s.anchor.strides[0]
+    out = np.zeros(eng.nl.shape[1] + 1, np.int32)
+    for anchor, reach in ((s.anchor, s.reach), plain):
+        for i in range(s.n):
+            count = cells.collect(i, anchor[i].copy(), anchor, reach, s.L, s.dim, s.bc, eng.gi,
+                                  eng.gf, eng.ccount, eng.crow, eng.cbuf, out)
+            assert set(out[:count].tolist()) == want[i]
+    assert sum(map(len, want)) > s.n
 
 
 @pytest.mark.parametrize("dim, kind, spread", [(2, "walls", 0.4), (3, "periodic", 0.0)])

@@ -609,9 +609,11 @@ def test_a_killed_save_never_replaces_the_old_checkpoint(tmp_path):
 
 
 def test_a_save_killed_at_random_moments_leaves_the_old_or_the_new_checkpoint(tmp_path):
-    path = tmp_path / "state.h5"
     rng = random.Random(99)
     for attempt in range(4):
+        # a file of its own: a child killed before its first save would otherwise leave the
+        # last attempt's checkpoint, which its own reports cannot account for
+        path = tmp_path / f"state{attempt}.h5"
         child = _spawn("saves", path)
         assert child.stdout.readline() == "started\n"
         time.sleep(rng.uniform(0.0, 0.3))

@@ -169,15 +169,41 @@ def _test(i, m, p, reach_i, anchor, reach, L, dim, bc, cbuf, out, count):
     ok = cbuf[1]
     for q in range(m):  # start every anchor loading first: the rows index all over memory
         prefetch_row(anchor, cand[q])
+    # p and L as scalars: LLVM cannot tell that the stores into ok leave them alone, and
+    # reloaded p[k], L[k] and L[k]/2 for every candidate
+    p0, p1, p2 = _first3(p, dim, 0.0)
+    L0, L1, L2 = _first3(L, dim, 1.0)
+    row = 8 * (dim + 1)
+    if anchor.strides[0] == row and reach.strides[0] == row and anchor.strides[1] == 8:
+        # System's (anchor, reach) records: past this test LLVM knows the strides
+        _mark(i, m, cand, p0, p1, p2, L0, L1, L2, reach_i, anchor, reach, dim, bc, ok)
+    else:
+        _mark(i, m, cand, p0, p1, p2, L0, L1, L2, reach_i, anchor, reach, dim, bc, ok)
+    return _compact(cand, ok, m, out, count)
+
+
+@njit(cache=True, inline="always")
+def _mark(i, m, cand, p0, p1, p2, L0, L1, L2, reach_i, anchor, reach, dim, bc, ok):
+    """``ok[q]``: whether candidate ``cand[q]`` (``q < m``) is not ``i`` and its anchor lies
+    within ``reach_i + reach_j`` of ``(p0, p1, p2)`` (the first ``dim`` of them)."""
     for q in range(m):
         u = np.uint32(cand[q])  # unsigned: no negative-index wraparound on each load
-        d2 = 0.0
-        for k in range(dim):
-            d = min_image(anchor[u, k] - p[k], L[k], bc)
+        d = min_image(anchor[u, 0] - p0, L0, bc)
+        d2 = d * d
+        if dim > 1:
+            d = min_image(anchor[u, 1] - p1, L1, bc)
+            d2 += d * d
+        if dim > 2:
+            d = min_image(anchor[u, 2] - p2, L2, bc)
             d2 += d * d
         lim = reach_i + reach[u]
         ok[q] = (d2 < lim * lim) & (u != i)
-    return _compact(cand, ok, m, out, count)
+
+
+@njit(cache=True, inline="always")
+def _first3(a, dim, fill):
+    """``a[0], a[1], a[2]`` for the first ``dim`` entries, ``fill`` past them."""
+    return a[0], a[1] if dim > 1 else fill, a[2] if dim > 2 else fill
 
 
 @njit(cache=True, _nrt=False)
