@@ -26,6 +26,25 @@ def test_prefetch_is_emitted_and_changes_nothing(layout):
     assert "llvm.prefetch" in ir
 
 
-def test_prefetch_refuses_a_1d_array():
+@njit
+def _touch_items(a, items):
+    for k in items:
+        prefetch_row(a, k)
+    return a[items[0]]
+
+
+def test_prefetch_of_a_1d_field_view_changes_nothing():
+    # the event records' fields are 1D views with a 32-byte stride (FastEngine's ev_t, ver, ...)
+    rec = np.zeros(6, np.dtype([("t", "f8"), ("code", "i4"), ("ver", "i4"), ("pad", "i4", 4)]))
+    rec["ver"] = np.arange(6)
+    ver = rec["ver"]
+    assert ver.strides[0] == 32
+    before = rec.copy()
+    assert _touch_items(ver, np.array([5, 0, 3], np.int32)) == 5
+    assert np.array_equal(rec, before)
+    assert "llvm.prefetch" in _touch_items.inspect_llvm(_touch_items.signatures[-1])
+
+
+def test_prefetch_refuses_a_3d_array():
     with pytest.raises(TypingError):
-        _touch_rows(np.zeros(4), np.array([1]))
+        _touch_rows(np.zeros((4, 2, 2)), np.array([1]))

@@ -29,7 +29,7 @@ ROW_SLOTS = 16  # most cell-row slots per particle before the grid is made coars
 REGRID_MARGIN = 0.5  # an open grid made afresh mid-run reaches this far past the anchors
 ROWS = ("sort", "kept", "fixed")  # sorted now and at syncs; as given now; as given for good
 EVENT_RECORD = np.dtype([("t", "f8"), ("code", "i4"), ("pver", "i4"), ("ver", "i4"),
-                         ("hpos", "i4"), ("next", "i4"), ("prev", "i4")])
+                         ("hpos", "i4"), ("spare", "i4", 2)])  # 32 bytes: two per cache line
 
 
 class FastEngine(Engine):
@@ -66,7 +66,12 @@ class FastEngine(Engine):
         ev["t"] = np.inf
         self.ev_t, self.ev_code, self.ev_pver = ev["t"], ev["code"], ev["pver"]
         self.ver = ev["ver"]  # versions wrap harmlessly: only equality matters
-        self.hpos, self.bnext, self.bprev = ev["hpos"], ev["next"], ev["prev"]
+        self.hpos = ev["hpos"]
+        # The bucket lists' links are arrays of their own: emptying a bucket into the heap walks
+        # its list, one dependent load per event, and 4 bytes per particle keep that walk in
+        # cache where the records (8x the size) did not
+        self.bnext = np.zeros(n, np.int32)
+        self.bprev = np.zeros(n, np.int32)
         self.heap = np.zeros(n, np.int32)
         self.hkey = np.zeros(n)
         self.bhead = np.zeros(calendar.n_buckets(n) + 1, np.int32)

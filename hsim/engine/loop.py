@@ -83,9 +83,11 @@ def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver
     # After its collision or refresh, i is at now, which no other local time passes: its pairs
     # then take the shorter form; only a stale event's particle is behind
     if tloc[i] == now:
-        best, code = _best_pair(ui, best, code, m, pos, vel, tloc, rad, L, nl, dim, bc, True)
+        best, code = _best_pair(ui, best, code, m, pos, vel, tloc, rad, L, nl, ver, dim, bc,
+                                True)
     else:
-        best, code = _best_pair(ui, best, code, m, pos, vel, tloc, rad, L, nl, dim, bc, False)
+        best, code = _best_pair(ui, best, code, m, pos, vel, tloc, rad, L, nl, ver, dim, bc,
+                                False)
     if best < now:  # only in degenerate round-off; never schedule into the past
         best = now
     ev_t[i] = best
@@ -95,8 +97,11 @@ def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver
 
 
 @njit(cache=True, inline="always")
-def _best_pair(ui, best, code, m, pos, vel, tloc, rad, L, nl, dim, bc, current):
-    """The lexicographic least ``(t, j)`` of ``(best, code)`` and ``ui``'s ``m`` listed pairs."""
+def _best_pair(ui, best, code, m, pos, vel, tloc, rad, L, nl, ver, dim, bc, current):
+    """The lexicographic least ``(t, j)`` of ``(best, code)`` and ``ui``'s ``m`` listed pairs.
+
+    Each new best partner's version (``ver``, in its event record) is prefetched, as the event
+    will record it."""
     slack = skip_slack(best)
     horizon = skip_horizon(best, tloc[ui], slack) if current else 0.0
     for q in range(m):
@@ -107,6 +112,7 @@ def _best_pair(ui, best, code, m, pos, vel, tloc, rad, L, nl, dim, bc, current):
         if t < best or (t == best and j < code):
             best = t
             code = j
+            prefetch_row(ver, j)
             slack = skip_slack(best)
             if current:
                 horizon = skip_horizon(best, tloc[ui], slack)
@@ -192,6 +198,10 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
                     nx = heap[h]
                     prefetch_row(pos, nx)
                     prefetch_row(nl, nx)
+                    prefetch_row(ev_t, nx)  # the event record
+                    prefetch_row(anchor, nx)
+                    prefetch_row(skin, nx)
+                    prefetch_row(nn, nx)
             t = hkey[0]
             if t != t:
                 return INVALID
@@ -201,6 +211,14 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
             k = i
             if code < n:
                 j = code
+                # the partner was not known an event ahead: start its loads before the first
+                prefetch_row(pos, j)
+                prefetch_row(nl, j)
+                prefetch_row(anchor, j)
+                prefetch_row(skin, j)
+                prefetch_row(nn, j)
+                prefetch_row(mass, j)
+                prefetch_row(ncoll, j)
                 if ver[j] != ev_pver[i]:
                     counters[STALE] += 1
                 else:
