@@ -109,24 +109,41 @@ def pair_time_within(i, j, best, slack, horizon, pos, vel, tloc, rad, L, dim, bc
     ``horizon = skip_horizon(best, t_i, slack)``, computed only when ``best`` changes;
     otherwise ``horizon`` is unused and the bound is formed per pair.
     """
+    skipped, t0, r2, b, v2, s = pair_bound(i, j, best, slack, horizon, pos, vel, tloc, rad, L,
+                                           dim, bc, current)
+    if skipped:
+        return np.inf
+    return pair_root(i, j, t0, r2, b, v2, s, pos, vel, tloc, L, dim, bc)
+
+
+@njit(cache=True, inline="always")
+def pair_bound(i, j, best, slack, horizon, pos, vel, tloc, rad, L, dim, bc, current):
+    """The first half of :func:`pair_time_within`: ``(skipped, t0, r², b, v², s)``, where
+    ``skipped`` says that the pair's time is certainly later than ``best`` (its root need not
+    be taken) and the rest is what :func:`pair_root` takes. A loop over pairs goes straight to
+    the next one when ``skipped``, with no time to compare."""
     t0, r2, b, v2 = _relative(i, j, pos, vel, tloc, L, dim, bc, current)
     s = rad[i] + rad[j]
-    # pair_time's rescue, written out: calling pair_time doubled the compile time, and a shared
-    # helper cost 8 % in the event loop (one run, N = 10^4, eta = 0.5)
-    if v2 < TINY_V2:
-        dt = contact_dt(r2, b, v2, s * s)
-        if dt == np.inf and b <= 0.0:
-            dt = _scaled_contact_dt(i, j, pos, vel, t0 - tloc[i], t0 - tloc[j], s, L, dim, bc)
-        return t0 + dt
-    c = r2 - s * s
-    # One test rejects receding pairs too: for b ≥ 0 the right side is ≤ 0 < c (apart from
-    # touching pairs and b = 0 with best = inf, which contact_dt sends to inf). A separate
-    # b ≥ 0 test is a coin-flip branch, mispredicted for half of all pairs.
     if not current:
         horizon = skip_horizon(best, t0, slack)
-    if c > -2.0 * b * horizon:
-        return np.inf
-    return t0 + contact_dt(r2, b, v2, s * s)
+    # One test rejects receding pairs too: for b ≥ 0 the right side is ≤ 0 < c (apart from
+    # touching pairs and b = 0 with best = inf, which contact_dt sends to inf). A separate
+    # b ≥ 0 test is a coin-flip branch, mispredicted for half of all pairs. Speeds whose
+    # squares underflow are never skipped: pair_root rescues them.
+    skipped = (r2 - s * s > -2.0 * b * horizon) & (v2 >= TINY_V2)
+    return skipped, t0, r2, b, v2, s
+
+
+@njit(cache=True, inline="always")
+def pair_root(i, j, t0, r2, b, v2, s, pos, vel, tloc, L, dim, bc):
+    """The second half of :func:`pair_time_within`: ``t0 + dt`` from :func:`pair_bound`'s
+    ``(t0, r², b, v², s)``, with :func:`pair_time`'s rescue of speeds whose squares underflow."""
+    dt = contact_dt(r2, b, v2, s * s)
+    # pair_time's rescue, written out: calling pair_time doubled the compile time, and a shared
+    # helper cost 8 % in the event loop (one run, N = 10^4, eta = 0.5)
+    if v2 < TINY_V2 and dt == np.inf and b <= 0.0:
+        dt = _scaled_contact_dt(i, j, pos, vel, t0 - tloc[i], t0 - tloc[j], s, L, dim, bc)
+    return t0 + dt
 
 
 TINY_V2 = 1e-280  # below this |v|², b² and v² c lose digits or underflow to zero

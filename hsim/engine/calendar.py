@@ -26,6 +26,7 @@ from . import links
 from .queue import resift, sift_up
 
 HSIZE, CUR, NB, LISTED, REFILE, STEPS, CALLS = range(7)
+RECORD_BYTES = 32  # the stride of hpos and ev_t as fields of FastEngine's event records
 FILL = 8.0  # events per bucket near the front (bench_edmd, N = 1e4 and 1e5: 1-8 within 3 %)
 SPAN = 4.0  # the lists cover SPAN mean event horizons; later events overflow
 MIN_BUCKETS = 16
@@ -98,7 +99,20 @@ def remove(i, heap, hkey, hpos, bnext, bprev, bhead, qi):
 
 @njit(cache=True)
 def update(i, t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
-    """Give particle ``i`` the key ``t``: in place if it stays in the heap, else re-filed."""
+    """Give particle ``i`` the key ``t``: in place if it stays in the heap, else re-filed.
+
+    ``hpos`` is usually a field of the engine's event records (:data:`RECORD_BYTES` apart):
+    behind a test of that, the same code runs with the stride known to LLVM, which otherwise
+    multiplies every index by a stride it keeps on the stack."""
+    ui = np.uint32(i)  # unsigned: no negative-index wraparound on each access
+    if hpos.strides[0] == RECORD_BYTES:
+        _update(ui, t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
+    else:
+        _update(ui, t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
+
+
+@njit(cache=True, inline="always")
+def _update(i, t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
     k = hpos[i]
     if k >= 0 and bucket(t, qf) <= qi[CUR]:
         hkey[k] = t
@@ -138,8 +152,16 @@ def top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
     Returns −1 only for an empty queue. With nothing listed, the calendar jumps straight to
     the overflow's earliest bucket instead of stepping through empty ones. When events have
     thinned out (more than ``2 nb`` buckets stepped, and four per event), the width is chosen
-    afresh (:func:`build`), at a cost of O(n) per ``2 nb`` buckets stepped.
+    afresh (:func:`build`), at a cost of O(n) per ``2 nb`` buckets stepped. The event records'
+    stride is tested for as in :func:`update`.
     """
+    if ev_t.strides[0] == RECORD_BYTES and hpos.strides[0] == RECORD_BYTES:
+        return _top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
+    return _top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
+
+
+@njit(cache=True, inline="always")
+def _top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
     nb = qi[NB]
     qi[CALLS] += 1
     while qi[HSIZE] == 0:
@@ -161,9 +183,10 @@ def top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
         j = bhead[k]
         bhead[k] = -1
         while j >= 0:
-            nxt = bnext[j]
+            uj = np.uint32(j)
+            nxt = bnext[uj]
             qi[LISTED] -= 1
-            _heap_push(j, ev_t[j], heap, hkey, hpos, qi)
+            _heap_push(uj, ev_t[uj], heap, hkey, hpos, qi)
             j = nxt
     return heap[0]
 

@@ -40,7 +40,7 @@ from numba import njit
 
 from .. import boundary
 from ..boundary import WALLS
-from ..predict import (pair_time_before, pair_time_within, refresh_time, skip_horizon,
+from ..predict import (pair_bound, pair_root, pair_time_before, refresh_time, skip_horizon,
                        skip_slack)
 from ..resolvers import MERGE, USER, builtin_kernel, merges
 from . import calendar, cells, collapse
@@ -96,9 +96,17 @@ def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver
         ev_pver[i] = ver[code]
 
 
+@njit(cache=True)
+def earlier(t, j, best, code):
+    """Whether pair ``(t, j)`` comes before event ``(best, code)``: lexicographically, and only
+    at a finite time (a pair that never touches never takes an event's code, whether its root
+    was taken or skipped)."""
+    return t < best or (t == best and j < code and t < np.inf)
+
+
 @njit(cache=True, inline="always")
 def _best_pair(ui, best, code, m, pos, vel, tloc, rad, L, nl, ver, dim, bc, current):
-    """The lexicographic least ``(t, j)`` of ``(best, code)`` and ``ui``'s ``m`` listed pairs.
+    """The least of ``(best, code)`` and ``ui``'s ``m`` listed pairs, in :func:`earlier`'s order.
 
     Each new best partner's version (``ver``, in its event record) is prefetched, as the event
     will record it."""
@@ -106,10 +114,14 @@ def _best_pair(ui, best, code, m, pos, vel, tloc, rad, L, nl, ver, dim, bc, curr
     horizon = skip_horizon(best, tloc[ui], slack) if current else 0.0
     for q in range(m):
         j = nl[ui, q]
+        uj = np.uint32(j)
         # the same bits as the reference's (lower, higher): the pair time is symmetric
-        t = pair_time_within(ui, np.uint32(j), best, slack, horizon, pos, vel, tloc, rad, L,
-                             dim, bc, current)
-        if t < best or (t == best and j < code):
+        skipped, t0, r2, b, v2, s = pair_bound(ui, uj, best, slack, horizon, pos, vel, tloc,
+                                               rad, L, dim, bc, current)
+        if skipped:  # pair_time_within's inf, which could neither beat nor tie best
+            continue
+        t = pair_root(ui, uj, t0, r2, b, v2, s, pos, vel, tloc, L, dim, bc)
+        if earlier(t, j, best, code):
             best = t
             code = j
             prefetch_row(ver, j)
@@ -132,8 +144,9 @@ def predictor(DIM, BC):
 
         Each listed pair is timed once and offered to both (the pair time is symmetric, bit for
         bit), which halves the work. The result is :func:`predict`'s exactly: own events first
-        with its rule, then the lexicographic least ``(t, j)`` over pairs, which no order
-        changes; a pair is skipped only if it is certainly later than both particles' best.
+        with its rule, then the least over pairs in :func:`earlier`'s order, which no order of
+        the pairs changes; a pair is skipped only if it is certainly later than both
+        particles' best.
         """
         n = pos.shape[0]
         for i in range(n):
@@ -145,10 +158,10 @@ def predictor(DIM, BC):
                 if j > i:
                     t = pair_time_before(np.uint32(i), np.uint32(j), max(ev_t[i], ev_t[j]), pos,
                                          vel, tloc, rad, L, DIM, BC)
-                    if t < ev_t[i] or (t == ev_t[i] and j < ev_code[i]):
+                    if earlier(t, j, ev_t[i], ev_code[i]):
                         ev_t[i] = t
                         ev_code[i] = j
-                    if t < ev_t[j] or (t == ev_t[j] and i < ev_code[j]):
+                    if earlier(t, i, ev_t[j], ev_code[j]):
                         ev_t[j] = t
                         ev_code[j] = i
         for i in range(n):

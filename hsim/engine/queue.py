@@ -5,6 +5,7 @@ sifting reads contiguous memory instead of chasing particles; ``hpos[i]`` is par
 Ties go to the lower particle index, as in the reference engine's ``(t, i, code)`` order.
 Updating one particle's key is O(log N); the top is ``heap[0]``.
 """
+import numpy as np
 from numba import njit
 
 
@@ -27,11 +28,11 @@ def sift_up(k, heap, hkey, hpos):
             break
         heap[k] = p
         hkey[k] = kp
-        hpos[p] = k
+        hpos[np.uint32(p)] = k  # particles are never negative: no wraparound
         k = parent
     heap[k] = i
     hkey[k] = ki
-    hpos[i] = k
+    hpos[np.uint32(i)] = k
 
 
 @njit(cache=True, inline="always")
@@ -51,11 +52,11 @@ def sift_down(k, heap, hkey, hpos, n):
         child = heap[c]
         heap[k] = child
         hkey[k] = hkey[c]
-        hpos[child] = k
+        hpos[np.uint32(child)] = k
         k = c
     heap[k] = i
     hkey[k] = ki
-    hpos[i] = k
+    hpos[np.uint32(i)] = k
 
 
 @njit(cache=True, inline="always")

@@ -1,0 +1,65 @@
+"""The event loop's prediction: one particle at a time (``predict``) against all at once
+(``predict_all``, after a rebuild), and the order in which a pair takes an event."""
+import numpy as np
+import pytest
+from numba import njit
+
+from hsim.boundary import KINDS
+from hsim.engine.fast import FastEngine
+from hsim.engine.loop import earlier, predict
+from hsim.engine.system import System
+from hsim.resolvers import Elastic
+
+INF = np.inf
+
+
+def test_a_pair_comes_earlier_by_time_then_index_and_ties_only_at_finite_times():
+    assert earlier(0.5, 9, 1.0, 1)  # sooner wins whatever the index
+    assert not earlier(1.5, 0, 1.0, 9)
+    assert earlier(1.0, 2, 1.0, 5)  # a tie goes to the lower index
+    assert not earlier(1.0, 7, 1.0, 5)
+    assert earlier(1.0, 7, INF, 5)
+    # a pair that never touches never takes an event's code, whatever its index
+    assert not earlier(INF, 0, INF, 5)
+
+
+@njit
+def _predict_each(pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver, nl, nn,
+                  dim, bc):
+    for i in range(pos.shape[0]):
+        predict(i, 0.0, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver, nl,
+                nn, dim, bc)
+
+
+def _resting_gas(dim, kind, n, phi, resting, seed):
+    """A random gas in which a fraction ``resting`` of the particles do not move."""
+    from hsim.generate import random_gas
+    rng = np.random.default_rng(seed)
+    x, v, box = random_gas(n, phi, 1.0, 0.5, 1.0, dim, "periodic", seed=seed)
+    v[rng.random(n) < resting] = 0.0
+    return System.from_particles(dim, kind, box, x, v, np.full(n, 0.5), np.ones(n))
+
+
+@pytest.mark.parametrize("dim, kind, phi, resting", [(3, "periodic", 0.3, 0.0),
+                                                     (2, "walls", 0.3, 0.3),
+                                                     (3, "open", 0.3, 0.5),
+                                                     (1, "periodic", 0.8, 0.2)])
+def test_predict_all_is_predict_for_every_particle(dim, kind, phi, resting):
+    """A rebuild predicts all particles at once, timing each listed pair once for both; the
+    loop predicts one particle at a time with the short pair form and skips to the next pair
+    without a comparison. Both must give every particle the same event, bit for bit, also for
+    particles at rest, whose own events and many of whose pairs never come."""
+    s = _resting_gas(dim, kind, 300 if dim > 1 else 60, phi, resting, seed=dim + 7)
+    eng = FastEngine(s, Elastic())
+    ev_t, ev_code = np.array(eng.ev_t), np.array(eng.ev_code)  # predict_all's, after the build
+    ev_pver = np.array(eng.ev_pver)
+    t, code, pver = np.full(s.n, -1.0), np.full(s.n, -7, np.int32), np.full(s.n, -7, np.int32)
+    _predict_each(s.pos, s.vel, s.tloc, s.rad, s.L, s.anchor, s.skin, t, code, pver,
+                  np.array(eng.ver), eng.nl, eng.nn, s.dim, KINDS[kind])
+    assert np.array_equal(t, ev_t)
+    assert np.array_equal(code, ev_code)
+    paired = code < s.n
+    assert np.array_equal(pver[paired], ev_pver[paired])
+    assert paired.sum() > s.n // 3  # most particles have a collision ahead
+    if resting > 0.0:
+        assert np.any(~paired)  # and some rest, own event only (refresh at inf, or a wall)
