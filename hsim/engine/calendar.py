@@ -26,7 +26,6 @@ from . import links
 from .queue import resift, sift_up
 
 HSIZE, CUR, NB, LISTED, REFILE, STEPS, CALLS = range(7)
-RECORD_BYTES = 32  # the stride of hpos and ev_t as fields of FastEngine's event records
 FILL = 8.0  # events per bucket near the front (bench_edmd, N = 1e4 and 1e5: 1-8 within 3 %)
 SPAN = 4.0  # the lists cover SPAN mean event horizons; later events overflow
 MIN_BUCKETS = 16
@@ -99,27 +98,15 @@ def remove(i, heap, hkey, hpos, bnext, bprev, bhead, qi):
 
 @njit(cache=True)
 def update(i, t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
-    """Give particle ``i`` the key ``t``: in place if it stays in the heap, else re-filed.
-
-    ``hpos`` is usually a field of the engine's event records (:data:`RECORD_BYTES` apart):
-    behind a test of that, the same code runs with the stride known to LLVM, which otherwise
-    multiplies every index by a stride it keeps on the stack."""
+    """Give particle ``i`` the key ``t``: in place if it stays in the heap, else re-filed."""
     ui = np.uint32(i)  # unsigned: no negative-index wraparound on each access
-    if hpos.strides[0] == RECORD_BYTES:
-        _update(ui, t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
-    else:
-        _update(ui, t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
-
-
-@njit(cache=True, inline="always")
-def _update(i, t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
-    k = hpos[i]
+    k = hpos[ui]
     if k >= 0 and bucket(t, qf) <= qi[CUR]:
         hkey[k] = t
         resift(k, heap, hkey, hpos, qi[HSIZE])
         return
-    remove(i, heap, hkey, hpos, bnext, bprev, bhead, qi)
-    insert(i, t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
+    remove(ui, heap, hkey, hpos, bnext, bprev, bhead, qi)
+    insert(ui, t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
 
 
 @njit(cache=True, inline="always")
@@ -152,16 +139,8 @@ def top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
     Returns −1 only for an empty queue. With nothing listed, the calendar jumps straight to
     the overflow's earliest bucket instead of stepping through empty ones. When events have
     thinned out (more than ``2 nb`` buckets stepped, and four per event), the width is chosen
-    afresh (:func:`build`), at a cost of O(n) per ``2 nb`` buckets stepped. The event records'
-    stride is tested for as in :func:`update`.
+    afresh (:func:`build`), at a cost of O(n) per ``2 nb`` buckets stepped.
     """
-    if ev_t.strides[0] == RECORD_BYTES and hpos.strides[0] == RECORD_BYTES:
-        return _top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
-    return _top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
-
-
-@njit(cache=True, inline="always")
-def _top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
     nb = qi[NB]
     qi[CALLS] += 1
     while qi[HSIZE] == 0:

@@ -63,7 +63,6 @@ class FastEngine(Engine):
         # One 32-byte record per particle for its event and queue bookkeeping: an event reads
         # and writes most of these fields together, so at large N they cost one cache miss.
         ev = aligned_zeros(n, 4).view(EVENT_RECORD).reshape(n)
-        assert ev.strides[0] == calendar.RECORD_BYTES
         ev["t"] = np.inf
         self.ev_t, self.ev_code, self.ev_pver = ev["t"], ev["code"], ev["pver"]
         self.ver = ev["ver"]  # versions wrap harmlessly: only equality matters
