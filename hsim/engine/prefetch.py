@@ -12,7 +12,7 @@ each other's arithmetic. There are these places:
   prefetches the same rows of the partner, and its mass and collision count, before it reads
   the partner's version; a prediction prefetches the event record of each new best partner,
   whose version its event will keep. With the bucket lists' links in arrays of their own
-  (:mod:`hsim.engine.calendar`), these made the loop 1.03× as fast at N = 10^4 (η = 0.2 and
+  (:class:`hsim.engine.fast.FastEngine`), these made the loop 1.03× as fast at N = 10^4 (η = 0.2 and
   0.5), 1.07× at 10^5, η = 0.2, 1.08–1.14× at 10^5, η = 0.5, and 1.03× at 10^6, η = 0.4;
   ~1 % slower at 10^3 (both versions in one process, windows alternated);
 - a cell scan prefetches the anchors of all its candidates (the rows of its cells, copied
