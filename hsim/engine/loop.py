@@ -45,6 +45,7 @@ from ..predict import (pair_bound, pair_root, pair_time_before, refresh_time, sk
 from ..resolvers import MERGE, USER, builtin_kernel, merges
 from . import calendar, cells, collapse
 from .prefetch import prefetch_row
+from .queue import less
 from .events import (BUDGET, COLLAPSED, COLLISIONS, DISSIPATED, EVENTS, GROW, GROW_CELLS,
                      INVALID, MERGED, REACHED, REFRESHES, STALE, VIRIAL, WALL_EVENTS, advance,
                      contact_normal, normal_speed, virial)
@@ -98,10 +99,11 @@ def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver
 
 @njit(cache=True)
 def earlier(t, j, best, code):
-    """Whether pair ``(t, j)`` comes before event ``(best, code)``: lexicographically, and only
-    at a finite time (a pair that never touches never takes an event's code, whether its root
-    was taken or skipped)."""
-    return t < best or (t == best and j < code and t < np.inf)
+    """Whether pair ``(t, j)`` comes before event ``(best, code)``: in the queue's order
+    (:func:`~hsim.engine.queue.less`: sooner, ties to the lower index), and only at a finite
+    time (a pair that never touches never takes an event's code, whether its root was taken
+    or skipped)."""
+    return t < np.inf and less(t, j, best, code)
 
 
 @njit(cache=True, inline="always")
