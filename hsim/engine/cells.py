@@ -161,43 +161,74 @@ def _compact(idx, ok, m, out, count):
 
 
 @njit(cache=True, inline="always")
-def _test(i, m, p, reach_i, anchor, reach, L, dim, bc, cbuf, out, count):
+def _test(i, m, p, reach_i, anchor, reach, L, dim, bc, cbuf, abuf, out, count):
     """Keep the first ``m`` candidates ``cbuf[0]`` that are not ``i`` and whose anchor is within
-    ``reach_i + reach_j`` of ``p``: one branch-free pass of tests into ``cbuf[1]``, then
-    :func:`_compact` into ``out[count:]``; returns the new count."""
+    ``reach_i + reach_j`` of ``p``: their anchors and reaches gathered into the columns of
+    ``abuf`` (:func:`_gather_anchors`), one branch-free pass of tests into ``cbuf[1]``
+    (:func:`_mark`), then :func:`_compact` into ``out[count:]``; returns the new count."""
     cand = cbuf[0]
     ok = cbuf[1]
     for q in range(m):  # start every anchor loading first: the rows index all over memory
         prefetch_row(anchor, cand[q])
-    # p and L as scalars: LLVM cannot tell that the stores into ok leave them alone, and
-    # reloaded p[k], L[k] and L[k]/2 for every candidate
-    p0, p1, p2 = _first3(p, dim, 0.0)
-    L0, L1, L2 = _first3(L, dim, 1.0)
     row = 8 * (dim + 1)
     if anchor.strides[0] == row and reach.strides[0] == row and anchor.strides[1] == 8:
         # System's (anchor, reach) records: past this test LLVM knows the strides
-        _mark(i, m, cand, p0, p1, p2, L0, L1, L2, reach_i, anchor, reach, dim, bc, ok)
+        _gather_anchors(m, cand, anchor, reach, dim, abuf)
     else:
-        _mark(i, m, cand, p0, p1, p2, L0, L1, L2, reach_i, anchor, reach, dim, bc, ok)
+        _gather_anchors(m, cand, anchor, reach, dim, abuf)
+    _mark(i, m, cand, p, L, reach_i, dim, bc, abuf, ok)
     return _compact(cand, ok, m, out, count)
 
 
 @njit(cache=True, inline="always")
-def _mark(i, m, cand, p0, p1, p2, L0, L1, L2, reach_i, anchor, reach, dim, bc, ok):
-    """``ok[q]``: whether candidate ``cand[q]`` (``q < m``) is not ``i`` and its anchor lies
-    within ``reach_i + reach_j`` of ``(p0, p1, p2)`` (the first ``dim`` of them)."""
+def _gather_anchors(m, cand, anchor, reach, dim, abuf):
+    """Columns ``q < m`` of ``abuf``: candidate ``cand[q]``'s anchor (rows ``0 … dim − 1``) and
+    reach (row ``dim``), so that :func:`_mark` reads contiguous rows."""
     for q in range(m):
         u = np.uint32(cand[q])  # unsigned: no negative-index wraparound on each load
-        d = min_image(anchor[u, 0] - p0, L0, bc)
+        for k in range(dim):
+            abuf[k, q] = anchor[u, k]
+        abuf[dim, q] = reach[u]
+
+
+@njit(cache=True, inline="always")
+def _mark(i, m, cand, p, L, reach_i, dim, bc, abuf, ok):
+    """``ok[q]``: whether candidate ``cand[q]`` (``q < m``) is not ``i`` and its anchor
+    (``abuf[:dim, q]``) lies within ``reach_i + reach_j`` (``abuf[dim, q]``) of ``p``.
+
+    Plain rows and the minimum image as selects (:func:`_image_select`) make this a loop of
+    vector code: with the anchors read through ``cand`` and ``min_image``'s branches it stayed
+    scalar, and the whole scan took 1.16–1.20× as long (N = 10^4 and 10^5, η = 0.2 and 0.5)."""
+    # p and L as scalars: LLVM cannot tell that the stores into ok leave them alone, and
+    # reloaded p[k], L[k] and L[k]/2 for every candidate
+    p0, p1, p2 = _first3(p, dim, 0.0)
+    L0, L1, L2 = _first3(L, dim, 1.0)
+    x = abuf[0]
+    y = abuf[min(1, dim)]
+    z = abuf[min(2, dim)]
+    r = abuf[dim]
+    for q in range(m):
+        d = _image_select(x[q] - p0, L0, bc)
         d2 = d * d
         if dim > 1:
-            d = min_image(anchor[u, 1] - p1, L1, bc)
+            d = _image_select(y[q] - p1, L1, bc)
             d2 += d * d
         if dim > 2:
-            d = min_image(anchor[u, 2] - p2, L2, bc)
+            d = _image_select(z[q] - p2, L2, bc)
             d2 += d * d
-        lim = reach_i + reach[u]
-        ok[q] = (d2 < lim * lim) & (u != i)
+        lim = reach_i + r[q]
+        ok[q] = (d2 < lim * lim) & (cand[q] != i)
+
+
+@njit(cache=True, inline="always")
+def _image_select(dx, L, bc):
+    """:func:`~hsim.boundary.min_image`, bit for bit, as two selects instead of branches (which
+    keep a loop from vectorising)."""
+    if bc == PERIODIC:
+        h = 0.5 * L
+        y = dx - L if dx > h else dx
+        return dx + L if dx < -h else y
+    return dx
 
 
 @njit(cache=True, inline="always")
@@ -207,13 +238,13 @@ def _first3(a, dim, fill):
 
 
 @njit(cache=True, _nrt=False)
-def collect(i, p, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cbuf, out):
+def collect(i, p, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cbuf, abuf, out):
     """Write the neighbours of a particle ``i`` anchored at ``p`` into ``out``; returns their count.
 
     The rows of the cells around ``p`` are copied into ``cbuf[0]`` (``(2, m)`` int32, at least
     two rows' room), whole blocks of :data:`BLOCK`, then tested by :func:`_test`, in batches when
-    they fill the buffer. ``out`` is :func:`_compact`'s (a spare slot; the count goes on past
-    the room).
+    they fill the buffer (``abuf``: ``(dim + 1, m)`` float64, for their anchors). ``out`` is
+    :func:`_compact`'s (a spare slot; the count goes on past the room).
     """
     reach_i = reach[i]
     lox, hix, loy, hiy, loz, hiz = _spans(p, dim, reach_i, gi, gf, bc)
@@ -228,7 +259,8 @@ def collect(i, p, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cbuf, out):
             for cx in range(lox, hix + 1):
                 c = np.uint64(by + _wrap_cell(cx, gi[0], bc))
                 if m > room:
-                    count = _test(i, m, p, reach_i, anchor, reach, L, dim, bc, cbuf, out, count)
+                    count = _test(i, m, p, reach_i, anchor, reach, L, dim, bc, cbuf, abuf, out,
+                                  count)
                     m = 0
                 k = ccount[c]
                 um = np.uint64(m)
@@ -237,7 +269,7 @@ def collect(i, p, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cbuf, out):
                     for q in range(BLOCK):
                         cand[um + ub + np.uint64(q)] = crow[c, ub + np.uint64(q)]
                 m += k
-    return _test(i, m, p, reach_i, anchor, reach, L, dim, bc, cbuf, out, count)
+    return _test(i, m, p, reach_i, anchor, reach, L, dim, bc, cbuf, abuf, out, count)
 
 
 @functools.cache
@@ -373,8 +405,8 @@ def _drop(j, i, nl, nn):
 
 
 @njit(cache=True, inline="always")
-def plan_refresh(i, p, c, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cellof, cbuf, nl, nn,
-                 scratch, stamp, tag):
+def plan_refresh(i, p, c, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cellof, cbuf, abuf, nl,
+                 nn, scratch, stamp, tag):
     """Collect ``i``'s new neighbours (anchor ``p`` in cell ``c``) into ``scratch`` without
     changing anything.
 
@@ -388,7 +420,8 @@ def plan_refresh(i, p, c, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cello
     cap = nl.shape[1]
     if c != cellof[i] and ccount[c] >= crow.shape[1]:
         return -CELL_FULL
-    count = collect(i, p, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cbuf, scratch)
+    count = collect(i, p, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cbuf, abuf,
+                    scratch)
     if count > cap:
         return -LISTS_FULL
     for q in range(nn[i]):
@@ -430,7 +463,7 @@ def commit_refresh(i, count, p, c, anchor, dim, ccount, crow, cellof, nl, nn, sc
 
 @njit(cache=True, _nrt=False)
 def refresh(i, t, pos, vel, tloc, L, anchor, reach, skin, lead, p, gi, gf, ccount, crow, cellof,
-            cbuf, nl, nn, scratch, stamp, tag, dim, bc):
+            cbuf, abuf, nl, nn, scratch, stamp, tag, dim, bc):
     """Advance ``i`` to ``t``, re-anchor it (at :func:`~hsim.engine.events.anchor_point`) and
     rebuild its list; returns :data:`DONE`, or :data:`LISTS_FULL` or :data:`CELL_FULL` when
     a neighbour list or the row of ``i``'s new cell has no room.
@@ -445,7 +478,7 @@ def refresh(i, t, pos, vel, tloc, L, anchor, reach, skin, lead, p, gi, gf, ccoun
     c = cell_of_point(p, dim, gi, gf, bc)
     tag[0] += 1
     count = plan_refresh(i, p, c, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cellof, cbuf,
-                         nl, nn, scratch, stamp, tag[0])
+                         abuf, nl, nn, scratch, stamp, tag[0])
     if count < 0:
         return -count
     advance(i, t, pos, vel, tloc, L, dim, bc)

@@ -128,6 +128,7 @@ class FastEngine(Engine):
         self.crow = None  # free the old rows first
         self.crow = np.zeros((ncell, width), np.int32)
         self.cbuf = np.zeros((2, max(256, 2 * width)), np.int32)
+        self.abuf = np.zeros((self.s.dim + 1, self.cbuf.shape[1]))  # their anchors and reaches
 
     def _fit_rows(self, most, least=cells.BLOCK):
         """Rows of at least ``least`` slots and room for ``most`` particles a cell (the count of
@@ -293,7 +294,7 @@ class FastEngine(Engine):
                 self.heap, self.hkey, self.hpos, self.bnext, self.bprev, self.bhead, self.qi,
                 self.qf,
                 self.nl, self.nn, self.scratch, self.stamp, self.tag, self.gi, self.gf,
-                self.ccount, self.crow, self.cellof, self.cbuf,
+                self.ccount, self.crow, self.cellof, self.cbuf, self.abuf,
                 s.cstate, s.cint, self._cparams, self._tc_params, self._creport,
                 s.counters, s.accum, self.log_i, self.log_j, self.log_t, self.work, self.origin,
                 float(t_end), left, int(events_end))

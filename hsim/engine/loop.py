@@ -18,7 +18,7 @@ Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)
     rec, mass, spin, params, L, e_wall, anchor, skin, reach, lead               system
     ev_t, ev_code, ev_pver, ver, ncoll                                          events
     heap, hkey, hpos, bnext, bprev, bhead, qi, qf                               queue (calendar)
-    nl, nn, scratch, stamp, tag, gi, gf, ccount, crow, cellof, cbuf            neighbour search
+    nl, nn, scratch, stamp, tag, gi, gf, ccount, crow, cellof, cbuf, abuf      neighbour search
     cstate, cint, cparams, tc_params, creport                  collapse (hsim.engine.collapse)
     counters, accum, log_i, log_j, log_t, work (2, d), origin, t_end, budget, events_end
 
@@ -186,7 +186,7 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
     @njit(cache=True, _nrt=False)
     def run(rec, mass, spin, params, L, e_wall, anchor, skin, reach, lead,
             ev_t, ev_code, ev_pver, ver, ncoll, heap, hkey, hpos, bnext, bprev, bhead, qi, qf,
-            nl, nn, scratch, stamp, tag, gi, gf, ccount, crow, cellof, cbuf,
+            nl, nn, scratch, stamp, tag, gi, gf, ccount, crow, cellof, cbuf, abuf,
             cstate, cint, cparams, tc_params, creport,
             counters, accum, log_i, log_j, log_t, work, origin, t_end, budget, events_end):
         # Rows of 2d + 2 contiguous float64, as System makes them; the test is never taken, but
@@ -288,8 +288,8 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
                 counters[EVENTS] += 1
             else:
                 full = cells.refresh(i, t, pos, vel, tloc, L, anchor, reach, skin, lead, p, gi,
-                                     gf, ccount, crow, cellof, cbuf, nl, nn, scratch, stamp, tag,
-                                     DIM, BC)
+                                     gf, ccount, crow, cellof, cbuf, abuf, nl, nn, scratch, stamp,
+                                     tag, DIM, BC)
                 if full != cells.DONE:
                     return GROW if full == cells.LISTS_FULL else GROW_CELLS
                 ver[i] += 1
