@@ -95,21 +95,24 @@ def skip_slack(best):
 
 
 @njit(cache=True)
-def skip_horizon(best, t0, slack):
-    """How far past ``t0`` a root may lie and not be skipped: ``(best − t0)(1 + 1e-10) + slack``."""
-    return (best - t0) * (1.0 + 1e-10) + slack
+def skip_bound(best, t0, slack):
+    """``−2h`` for the horizon ``h = (best − t0)(1 + 1e-10) + slack``, how far past ``t0`` a root
+    may lie and not be skipped: the factor of :func:`pair_bound`'s test ``c > −2b·h``, formed
+    once per ``best`` so that each pair pays one multiply (``b·(−2h)`` is ``(−2b)·h`` bit for
+    bit: doubling is exact)."""
+    return -2.0 * ((best - t0) * (1.0 + 1e-10) + slack)
 
 
 @njit(cache=True, inline="always")
-def pair_time_within(i, j, best, slack, horizon, pos, vel, tloc, rad, L, dim, bc, current):
+def pair_time_within(i, j, best, slack, bound, pos, vel, tloc, rad, L, dim, bc, current):
     """:func:`pair_time_before` with its slack ``skip_slack(best)`` given, which a prediction
     computes once for all its pairs, and ``current`` as in :func:`_relative` (constants).
 
     With ``current`` every pair starts from ``t0 = t_i``, so the caller also gives the bound
-    ``horizon = skip_horizon(best, t_i, slack)``, computed only when ``best`` changes;
-    otherwise ``horizon`` is unused and the bound is formed per pair.
+    ``bound = skip_bound(best, t_i, slack)``, computed only when ``best`` changes;
+    otherwise ``bound`` is unused and the bound is formed per pair.
     """
-    skipped, t0, r2, b, v2, s = pair_bound(i, j, best, slack, horizon, pos, vel, tloc, rad, L,
+    skipped, t0, r2, b, v2, s = pair_bound(i, j, best, slack, bound, pos, vel, tloc, rad, L,
                                            dim, bc, current)
     if skipped:
         return np.inf
@@ -117,7 +120,7 @@ def pair_time_within(i, j, best, slack, horizon, pos, vel, tloc, rad, L, dim, bc
 
 
 @njit(cache=True, inline="always")
-def pair_bound(i, j, best, slack, horizon, pos, vel, tloc, rad, L, dim, bc, current):
+def pair_bound(i, j, best, slack, bound, pos, vel, tloc, rad, L, dim, bc, current):
     """The first half of :func:`pair_time_within`: ``(skipped, t0, r², b, v², s)``, where
     ``skipped`` says that the pair's time is certainly later than ``best`` (its root need not
     be taken) and the rest is what :func:`pair_root` takes. A loop over pairs goes straight to
@@ -125,12 +128,12 @@ def pair_bound(i, j, best, slack, horizon, pos, vel, tloc, rad, L, dim, bc, curr
     t0, r2, b, v2 = _relative(i, j, pos, vel, tloc, L, dim, bc, current)
     s = rad[i] + rad[j]
     if not current:
-        horizon = skip_horizon(best, t0, slack)
+        bound = skip_bound(best, t0, slack)
     # One test rejects receding pairs too: for b ≥ 0 the right side is ≤ 0 < c (apart from
     # touching pairs and b = 0 with best = inf, which contact_dt sends to inf). A separate
     # b ≥ 0 test is a coin-flip branch, mispredicted for half of all pairs. Speeds whose
     # squares underflow are never skipped: pair_root rescues them.
-    skipped = (r2 - s * s > -2.0 * b * horizon) & (v2 >= TINY_V2)
+    skipped = (r2 - s * s > b * bound) & (v2 >= TINY_V2)
     return skipped, t0, r2, b, v2, s
 
 

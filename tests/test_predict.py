@@ -14,7 +14,7 @@ import pytest
 import hsim
 from hsim import boundary
 from hsim.boundary import OPEN, PERIODIC, WALLS
-from hsim.predict import (contact_dt, pair_time, pair_time_before, pair_time_within, skip_horizon,
+from hsim.predict import (contact_dt, pair_time, pair_time_before, pair_time_within, skip_bound,
                           skip_slack)
 
 INF = math.inf
@@ -226,7 +226,7 @@ def test_pair_time_is_the_same_bit_for_bit_asked_either_way_round(bc):
 @pytest.mark.parametrize("bc", [OPEN, PERIODIC])
 def test_current_form_is_the_same_bits_when_i_is_at_the_later_time(bc):
     """``pair_time_within(..., current=True)``, which does not advance ``i`` and takes its bound
-    ``skip_horizon`` from the caller, is :func:`pair_time_before` bit for bit whenever
+    ``skip_bound`` from the caller, is :func:`pair_time_before` bit for bit whenever
     ``t_i ≥ t_j`` (a particle at its event's time asking its neighbours), including the
     tiny-speed rescue and skipped roots."""
     rng = np.random.default_rng(13)
@@ -239,8 +239,8 @@ def test_current_form_is_the_same_bits_when_i_is_at_the_later_time(bc):
         t = pair_time(0, 1, pos, vel, tloc, rad, L, 3, bc)
         for best in (INF, t, tloc[0] + rng.exponential()):
             slack = skip_slack(best)
-            horizon = skip_horizon(best, tloc[0], slack)  # as the loop forms it, once per best
-            fast = pair_time_within(0, 1, best, slack, horizon, pos, vel, tloc, rad, L, 3, bc,
+            bound = skip_bound(best, tloc[0], slack)  # as the loop forms it, once per best
+            fast = pair_time_within(0, 1, best, slack, bound, pos, vel, tloc, rad, L, 3, bc,
                                     True)
             assert fast == pair_time_before(0, 1, best, pos, vel, tloc, rad, L, 3, bc)
             skipped += fast == INF and t < INF

@@ -40,7 +40,7 @@ from numba import njit
 
 from .. import boundary
 from ..boundary import WALLS
-from ..predict import (pair_bound, pair_root, pair_time_before, refresh_time, skip_horizon,
+from ..predict import (pair_bound, pair_root, pair_time_before, refresh_time, skip_bound,
                        skip_slack)
 from ..resolvers import MERGE, USER, builtin_kernel, merges
 from . import calendar, cells, collapse
@@ -113,12 +113,12 @@ def _best_pair(ui, best, code, m, pos, vel, tloc, rad, L, nl, ver, dim, bc, curr
     Each new best partner's version (``ver``, in its event record) is prefetched, as the event
     will record it."""
     slack = skip_slack(best)
-    horizon = skip_horizon(best, tloc[ui], slack) if current else 0.0
+    bound = skip_bound(best, tloc[ui], slack) if current else 0.0
     for q in range(m):
         j = nl[ui, q]
         uj = np.uint32(j)
         # the same bits as the reference's (lower, higher): the pair time is symmetric
-        skipped, t0, r2, b, v2, s = pair_bound(ui, uj, best, slack, horizon, pos, vel, tloc,
+        skipped, t0, r2, b, v2, s = pair_bound(ui, uj, best, slack, bound, pos, vel, tloc,
                                                rad, L, dim, bc, current)
         if skipped:  # pair_time_within's inf, which could neither beat nor tie best
             continue
@@ -129,7 +129,7 @@ def _best_pair(ui, best, code, m, pos, vel, tloc, rad, L, nl, ver, dim, bc, curr
             prefetch_row(ver, j)
             slack = skip_slack(best)
             if current:
-                horizon = skip_horizon(best, tloc[ui], slack)
+                bound = skip_bound(best, tloc[ui], slack)
     return best, code
 
 
