@@ -104,3 +104,17 @@ def test_zero_width_buckets_degenerate_to_one_heap():
     assert q["qf"][1] == 0.0
     got = [_pop_update(ev_t, *q.values(), np.inf, -1, 0.0) for _ in range(4)]
     assert got == [(0, 0.0), (1, 0.0), (2, 0.0), (3, 0.0)]
+
+
+def test_the_list_count_is_a_power_of_two_covering_span_horizons():
+    """A bucket's list is its number masked by ``nb − 1``, which is ``b mod nb`` only for a
+    power of two; ``build`` refuses any other count."""
+    for n in (1, 100, 128, 129, 10_000, 10 ** 6):
+        nb = calendar.n_buckets(n)
+        want = calendar.SPAN * n / calendar.FILL
+        assert nb & (nb - 1) == 0 and nb >= want and (nb < 2 * want or nb == calendar.MIN_BUCKETS)
+    ev_t = np.ones(10)
+    q = make(ev_t)
+    q["bhead"] = np.zeros(13 + 1, np.int32)
+    with pytest.raises(ValueError, match="power of two"):
+        calendar.build(ev_t, *q.values())

@@ -27,7 +27,7 @@ from .queue import resift, sift_up
 
 HSIZE, CUR, NB, LISTED, REFILE, STEPS, CALLS = range(7)
 FILL = 8.0  # events per bucket near the front (bench_edmd, N = 1e4 and 1e5: 1-8 within 3 %)
-SPAN = 4.0  # the lists cover SPAN mean event horizons; later events overflow
+SPAN = 4.0  # the lists cover at least SPAN mean event horizons; later events overflow
 MIN_BUCKETS = 16
 _FAR = 2 ** 62  # the bucket of an infinite (or absurdly late) time
 
@@ -75,8 +75,9 @@ def insert(i, t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
     if b <= cur:
         _heap_push(i, t, heap, hkey, hpos, qi)
     elif b - cur < nb:
-        links.push(i, b % nb, bhead, bnext, bprev)
-        hpos[i] = -1 - b % nb
+        k = b & (nb - 1)  # b % nb, as nb is a power of two (a division costs tens of cycles)
+        links.push(i, k, bhead, bnext, bprev)
+        hpos[i] = -1 - k
         qi[LISTED] += 1
     else:
         links.push(i, nb, bhead, bnext, bprev)
@@ -158,7 +159,7 @@ def top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
         qi[CUR] += 1
         if qi[CUR] >= qi[REFILE]:
             _refile_overflow(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
-        k = qi[CUR] % nb
+        k = qi[CUR] & (nb - 1)  # % nb
         j = bhead[k]
         bhead[k] = -1
         while j >= 0:
@@ -179,6 +180,8 @@ def build(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
     """
     n = ev_t.shape[0]
     nb = bhead.shape[0] - 1
+    if nb < 1 or nb & (nb - 1) != 0:
+        raise ValueError("calendar.build: the list count len(bhead) - 1 must be a power of two")
     first = np.inf
     for i in range(n):
         first = min(first, ev_t[i])
@@ -205,5 +208,7 @@ def build(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
 
 
 def n_buckets(n):
-    """List count: the lists span SPAN mean event horizons at FILL events per bucket."""
-    return max(MIN_BUCKETS, int(np.ceil(SPAN * n / FILL)))
+    """List count: the power of two at or above ``SPAN·n/FILL``, so that the lists span
+    ``SPAN``–``2 SPAN`` mean event horizons at ``FILL`` events per bucket (a power of two makes
+    a bucket's list a mask of its number, not a division)."""
+    return max(MIN_BUCKETS, 1 << (int(np.ceil(SPAN * n / FILL)) - 1).bit_length())
