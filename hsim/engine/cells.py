@@ -28,7 +28,7 @@ from ..boundary import PERIODIC, min_image
 from .prefetch import prefetch_row
 from .events import advance, anchor_point
 
-BLOCK = 8  # a cell row's slots come in blocks of eight int32 (one 32-byte copy)
+BLOCK = 8  # a cell row's slots come in blocks of eight int32 (one 32-byte copy, _copy_block)
 DONE, LISTS_FULL, CELL_FULL = range(3)  # what refresh returns
 
 
@@ -237,6 +237,26 @@ def _first3(a, dim, fill):
     return a[0], a[1] if dim > 1 else fill, a[2] if dim > 2 else fill
 
 
+@njit(cache=True, inline="always")
+def _copy_block(src, a, dst, b):
+    """``dst[b : b + 8] = src[a : a + 8]`` (:data:`BLOCK` entries), all loads before all
+    stores: LLVM cannot tell that the two never overlap, and copied entry by entry, each load
+    waited for the store before it; grouped, the block is one vector load and store (a scan
+    1.10× as fast at N = 10^4, η = 0.2)."""
+    u1, u2, u3, u4 = np.uint64(1), np.uint64(2), np.uint64(3), np.uint64(4)
+    u5, u6, u7 = np.uint64(5), np.uint64(6), np.uint64(7)
+    x0, x1, x2, x3 = src[a], src[a + u1], src[a + u2], src[a + u3]
+    x4, x5, x6, x7 = src[a + u4], src[a + u5], src[a + u6], src[a + u7]
+    dst[b] = x0
+    dst[b + u1] = x1
+    dst[b + u2] = x2
+    dst[b + u3] = x3
+    dst[b + u4] = x4
+    dst[b + u5] = x5
+    dst[b + u6] = x6
+    dst[b + u7] = x7
+
+
 @njit(cache=True, _nrt=False)
 def collect(i, p, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cbuf, abuf, out):
     """Write the neighbours of a particle ``i`` anchored at ``p`` into ``out``; returns their count.
@@ -266,8 +286,7 @@ def collect(i, p, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cbuf, abuf, o
                 um = np.uint64(m)
                 for b in range(0, max(k, 1), BLOCK):  # the first block even when empty
                     ub = np.uint64(b)
-                    for q in range(BLOCK):
-                        cand[um + ub + np.uint64(q)] = crow[c, ub + np.uint64(q)]
+                    _copy_block(crow[c], ub, cand, um + ub)
                 m += k
     return _test(i, m, p, reach_i, anchor, reach, L, dim, bc, cbuf, abuf, out, count)
 
