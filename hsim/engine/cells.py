@@ -415,11 +415,12 @@ def _select(i, nb, anchor, reach, L, dim, bc, cand, cidx, ok, out):
 @njit(cache=True, inline="always")
 def _drop(j, i, nl, nn):
     """Remove ``i`` from ``j``'s list (order is irrelevant, so swap with the last entry)."""
-    m = nn[j] - 1
-    for q in range(nn[j]):
-        if nl[j, q] == i:
-            nl[j, q] = nl[j, m]
-            nn[j] = m
+    uj = np.uint32(j)
+    m = nn[uj] - 1
+    for q in range(nn[uj]):
+        if nl[uj, q] == i:
+            nl[uj, q] = nl[uj, m]
+            nn[uj] = m
             return
 
 
@@ -443,11 +444,16 @@ def plan_refresh(i, p, c, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cello
                     scratch)
     if count > cap:
         return -LISTS_FULL
+    # Every old and new neighbour's list row is loaded next (commit_refresh: appended to,
+    # searched and dropped from): their indices defeat the hardware prefetcher
     for q in range(nn[i]):
-        stamp[nl[i, q]] = tag
+        uj = np.uint32(nl[i, q])  # unsigned: no negative-index wraparound on each access
+        stamp[uj] = tag
+        prefetch_row(nl, uj)
     for q in range(count):
-        j = scratch[q]
-        if stamp[j] != tag and nn[j] >= cap:
+        uj = np.uint32(scratch[q])
+        prefetch_row(nl, uj)
+        if stamp[uj] != tag and nn[uj] >= cap:
             return -LISTS_FULL
     return count
 
@@ -465,15 +471,15 @@ def commit_refresh(i, count, p, c, anchor, dim, ccount, crow, cellof, nl, nn, sc
         grid_remove(i, ccount, crow, cellof)
         grid_insert(i, c, ccount, crow, cellof)
     for q in range(count):
-        j = scratch[q]
-        if stamp[j] == tag:
-            stamp[j] = -tag  # kept
+        uj = np.uint32(scratch[q])  # unsigned: no negative-index wraparound on each access
+        if stamp[uj] == tag:
+            stamp[uj] = -tag  # kept
         else:
-            nl[j, nn[j]] = i
-            nn[j] += 1
+            nl[uj, nn[uj]] = i
+            nn[uj] += 1
     for q in range(nn[i]):
         j = nl[i, q]
-        if stamp[j] == tag:  # left the shell
+        if stamp[np.uint32(j)] == tag:  # left the shell
             _drop(j, i, nl, nn)
     for q in range(count):
         nl[i, q] = scratch[q]

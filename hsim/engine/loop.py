@@ -292,6 +292,11 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
                                      tag, DIM, BC)
                 if full != cells.DONE:
                     return GROW if full == cells.LISTS_FULL else GROW_CELLS
+                # i's line is the same, but its record moved (advance): the reference engine
+                # predicts all of i's pairs afresh here, and the new version makes the others'
+                # events with i do so too, from the same bits. (Without it: 0.24 stale events
+                # per collision instead of 0.35 at η = 0.2 and 1.012× the speed, but times
+                # that differ from the reference's in the last bits.)
                 ver[i] += 1
                 counters[REFRESHES] += 1
             done += 1
