@@ -268,6 +268,12 @@ def collect(i, p, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cbuf, abuf, o
     """
     reach_i = reach[i]
     lox, hix, loy, hiy, loz, hiz = _spans(p, dim, reach_i, gi, gf, bc)
+    for cz in range(loz, hiz + 1):  # start every row loading: the copies below wait on them
+        bz = _wrap_cell(cz, gi[2], bc) * gi[1]
+        for cy in range(loy, hiy + 1):
+            by = (bz + _wrap_cell(cy, gi[1], bc)) * gi[0]
+            for cx in range(lox, hix + 1):
+                prefetch_row(crow, np.uint64(by + _wrap_cell(cx, gi[0], bc)))
     cand = cbuf[0]
     room = cand.shape[0] - crow.shape[1]  # a row always fits below this
     m = 0
