@@ -160,12 +160,16 @@ def _compact(idx, ok, m, out, count):
     return count
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)
 def _test(i, m, p, reach_i, anchor, reach, L, dim, bc, cbuf, abuf, out, count):
     """Keep the first ``m`` candidates ``cbuf[0]`` that are not ``i`` and whose anchor is within
     ``reach_i + reach_j`` of ``p``: their anchors and reaches gathered into the columns of
     ``abuf`` (:func:`_gather_anchors`), one branch-free pass of tests into ``cbuf[1]``
-    (:func:`_mark`), then :func:`_compact` into ``out[count:]``; returns the new count."""
+    (:func:`_mark`), then :func:`_compact` into ``out[count:]``; returns the new count.
+
+    Called, not inlined, by :func:`collect`'s two call sites: inlined, numba typed the vector
+    loop twice, and the default scene's cold start took 38–40 s against 31 s, at the same
+    speed."""
     cand = cbuf[0]
     ok = cbuf[1]
     for q in range(m):  # start every anchor loading first: the rows index all over memory
