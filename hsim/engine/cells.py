@@ -160,16 +160,16 @@ def _compact(idx, ok, m, out, count):
     return count
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, forceinline=True)
 def _test(i, m, p, reach_i, anchor, reach, L, dim, bc, cbuf, abuf, out, count):
     """Keep the first ``m`` candidates ``cbuf[0]`` that are not ``i`` and whose anchor is within
     ``reach_i + reach_j`` of ``p``: their anchors and reaches gathered into the columns of
     ``abuf`` (:func:`_gather_anchors`), one branch-free pass of tests into ``cbuf[1]``
     (:func:`_mark`), then :func:`_compact` into ``out[count:]``; returns the new count.
 
-    Called, not inlined, by :func:`collect`'s two call sites: inlined, numba typed the vector
-    loop twice, and the default scene's cold start took 38–40 s against 31 s, at the same
-    speed."""
+    Inlined by LLVM (``forceinline``) at :func:`collect`'s two call sites, after numba has
+    typed it once: numba's own inlining typed the vector loop twice, and the default scene's
+    cold start took 38–40 s against 31 s."""
     cand = cbuf[0]
     ok = cbuf[1]
     for q in range(m):  # start every anchor loading first: the rows index all over memory
@@ -261,7 +261,7 @@ def _copy_block(src, a, dst, b):
     dst[b + u7] = x7
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, forceinline=True)
 def collect(i, p, anchor, reach, L, dim, bc, gi, gf, ccount, crow, cbuf, abuf, out):
     """Write the neighbours of a particle ``i`` anchored at ``p`` into ``out``; returns their count.
 
@@ -496,18 +496,20 @@ def commit_refresh(i, count, p, c, anchor, dim, ccount, crow, cellof, nl, nn, sc
     nn[i] = count
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, forceinline=True)
 def refresh(i, t, pos, vel, tloc, L, anchor, reach, skin, lead, p, gi, gf, ccount, crow, cellof,
             cbuf, abuf, nl, nn, scratch, stamp, tag, dim, bc):
     """Advance ``i`` to ``t``, re-anchor it (at :func:`~hsim.engine.events.anchor_point`) and
     rebuild its list; returns :data:`DONE`, or :data:`LISTS_FULL` or :data:`CELL_FULL` when
     a neighbour list or the row of ``i``'s new cell has no room.
 
-    Nothing changes unless it returns DONE (the caller makes room and retries). The event
-    loop calls this rather than inlining it (a refresh is dominated by its scan of 3^d cells,
-    so the call costs nothing measurable), with ``dim`` and ``bc`` as constants: one copy per
-    (dimension, boundary), shared by the loop variants, which at η = 0.2 ran 2.5–3 % faster
-    (N = 10^4) and 1.5 % (10^5) than one copy with both at run time.
+    Nothing changes unless it returns DONE (the caller makes room and retries). numba types
+    it once per (dimension, boundary), with ``dim`` and ``bc`` as constants (2.5–3 % faster at
+    η = 0.2 than both at run time), and LLVM inlines that one copy into each event loop
+    (``forceinline``), with :func:`collect` and :func:`_test`: called, the three passed ~40
+    arrays as ~300 words on the stack per refresh, and the loop ran 1.17× slower at η = 0.2
+    (N = 10^4). numba's own inlining (``inline="always"``) re-typed them in every loop variant
+    and doubled a variant's compile time.
     """
     anchor_point(i, t, pos, vel, tloc, skin, lead, L, dim, bc, p)
     c = cell_of_point(p, dim, gi, gf, bc)

@@ -8,10 +8,14 @@ calendar queue (:mod:`hsim.engine.calendar`); prediction looks only at neighbour
 (:mod:`hsim.engine.cells`).
 
 Compile time: numba's IR inlining (``inline="always"``) re-types a callee at every call site of
-every variant, so only what is hot and per-scene is inlined (``predict``, the pair time, the
-resolver). Tiny helpers are plain ``@njit`` functions, which LLVM inlines after numba has typed
-them once per constant argument; the queue and a particle refresh are called (one copy for all
-variants of a dimension and boundary). That cut a loop variant from ~19 s to ~6 s of compile, with no loss of speed.
+every variant, so only what is hot and per-scene is inlined that way (``predict``, the pair
+time, the resolver). Tiny helpers are plain ``@njit`` functions, which LLVM inlines after numba
+has typed them once per constant argument. The queue's ``top`` and ``update`` and a particle's
+refresh (with its cell scan) are typed once per dimension and boundary and marked
+``forceinline``, numba's flag for LLVM's ``alwaysinline``: LLVM puts that one typed copy into
+every variant. Called instead, they passed their dozens of arrays on the stack at every event
+(1.17× slower at N = 10^4, η = 0.2; 1.08× at η = 0.5); IR-inlined, a variant's compile took
+12–15 s instead of ~6 s.
 
 Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)::
 
