@@ -8,14 +8,15 @@ calendar queue (:mod:`hsim.engine.calendar`); prediction looks only at neighbour
 (:mod:`hsim.engine.cells`).
 
 Compile time: numba's IR inlining (``inline="always"``) re-types a callee at every call site of
-every variant, so only what is hot and per-scene is inlined that way (``predict``, the pair
-time, the resolver). Tiny helpers are plain ``@njit`` functions, which LLVM inlines after numba
-has typed them once per constant argument. The queue's ``top`` and ``update`` and a particle's
-refresh (with its cell scan) are typed once per dimension and boundary and marked
-``forceinline``, numba's flag for LLVM's ``alwaysinline``: LLVM puts that one typed copy into
-every variant. Called instead, they passed their dozens of arrays on the stack at every event
-(1.17× slower at N = 10^4, η = 0.2; 1.08× at η = 0.5); IR-inlined, a variant's compile took
-12–15 s instead of ~6 s.
+every variant, so only what depends on the variant is inlined that way (the resolver, and the
+pair time within ``predict``). Tiny helpers are plain ``@njit`` functions, which LLVM inlines
+after numba has typed them once per constant argument. ``predict``, the queue's ``top`` and
+``update`` and a particle's refresh (with its cell scan) are typed once per dimension and
+boundary and marked ``forceinline``, numba's flag for LLVM's ``alwaysinline``: LLVM puts that
+one typed copy into every variant. Called instead, the queue and the refresh passed their
+dozens of arrays on the stack at every event (1.17× slower at N = 10^4, η = 0.2; 1.08× at
+η = 0.5); IR-inlined, a variant's compile took 12–15 s instead of ~6 s, and ``predict``
+IR-inlined took ~1 s of each variant's compile more than now, at the same speed.
 
 Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)::
 
@@ -75,7 +76,7 @@ def own_event(ui, pos, vel, tloc, rad, L, anchor, skin, dim, bc):
     return best, code
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False, forceinline=True)
 def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver, ver, nl, nn,
             dim, bc):
     """Set particle ``i``'s one event: its earliest collision, wall contact or refresh."""
