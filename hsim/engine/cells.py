@@ -506,10 +506,10 @@ def refresh(i, t, pos, vel, tloc, L, anchor, reach, skin, lead, p, gi, gf, ccoun
     Nothing changes unless it returns DONE (the caller makes room and retries). numba types
     it once per (dimension, boundary), with ``dim`` and ``bc`` as constants (2.5–3 % faster at
     η = 0.2 than both at run time), and LLVM inlines that one copy into each event loop
-    (``forceinline``), with :func:`collect` and :func:`_test`: called, the three passed ~40
-    arrays as ~300 words on the stack per refresh, and the loop ran 1.17× slower at η = 0.2
-    (N = 10^4). numba's own inlining (``inline="always"``) re-typed them in every loop variant
-    and doubled a variant's compile time.
+    (``forceinline``), with :func:`collect` and :func:`_test`. Called, the refresh alone took
+    ~150 words of array arguments on the stack, and with the queue's calls the loop ran 1.17×
+    slower at η = 0.2 (N = 10^4); numba's own inlining (``inline="always"``) re-typed them in
+    every loop variant and doubled a variant's compile time.
     """
     anchor_point(i, t, pos, vel, tloc, skin, lead, L, dim, bc, p)
     c = cell_of_point(p, dim, gi, gf, bc)
