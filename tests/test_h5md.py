@@ -654,16 +654,22 @@ def test_describe_a_trajectory_and_a_checkpoint(tmp_path):
 # Child process for the kill tests
 # ---------------------------------------------------------------------------------------------
 
+def _say(*words):
+    """One line to stdout in one write: with PYTHONUNBUFFERED set, ``print`` writes each word
+    apart, and a kill between them left a line "frame " without its number."""
+    os.write(1, (" ".join(map(str, words)) + "\n").encode())
+
+
 def _child(mode, path):
     if mode == "killed-save":
         os.replace = lambda *args: os.kill(os.getpid(), signal.SIGKILL)
         save_checkpoint(path, make_checkpoint(2))
         return
-    print("started", flush=True)
+    _say("started")
     if mode == "saves":
         for i in range(10**9):
             save_checkpoint(path, make_checkpoint(i, n=BIG_N))
-            print("saved", i, flush=True)
+            _say("saved", i)
     if mode == "trace":  # frames and checkpoints, a resume, more frames: then exit
         with open_writer(path) as out:
             for i in range(200):
@@ -678,7 +684,7 @@ def _child(mode, path):
         truncate = h5md._truncate_frames
 
         def announced_truncate(*args):
-            print("truncating", flush=True)
+            _say("truncating")
             truncate(*args)
 
         h5md._truncate_frames = announced_truncate
@@ -687,10 +693,10 @@ def _child(mode, path):
             if mode == "selfkill" and i == 3:
                 os.kill(os.getpid(), signal.SIGKILL)
             write_frames(out, [i])
-            print("frame", i, flush=True)
+            _say("frame", i)
             if i % checkpoint_every == checkpoint_every - 1:
                 out.write_checkpoint(make_checkpoint(i))
-                print("checkpoint", i, flush=True)
+                _say("checkpoint", i)
 
 
 if __name__ == "__main__":
