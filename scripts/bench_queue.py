@@ -17,7 +17,9 @@ from numba import njit
 from hsim.engine import calendar, queue
 
 
-@njit(cache=True)
+# No reference counting, as in the event loop: with it, numba counts references to every array
+# the inlined queue code touches, which costs more than the queue itself
+@njit(cache=True, _nrt=False)
 def hold_heap(ev_t, heap, hkey, hpos, delays, partners, out):
     for s in range(delays.shape[0]):
         i = heap[0]
@@ -31,7 +33,7 @@ def hold_heap(ev_t, heap, hkey, hpos, delays, partners, out):
             queue.update(j, ev_t[j], heap, hkey, hpos)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def hold_calendar(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf, delays, partners, out):
     for s in range(delays.shape[0]):
         i = calendar.top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
