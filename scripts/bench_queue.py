@@ -9,12 +9,14 @@ then prints nanoseconds per step and the ratio, measured in the same process.
     python scripts/bench_queue.py [--steps-per-particle 20] [--n 10000 100000 1000000]
 """
 import argparse
+import os
 import time
 
-import numpy as np
-from numba import njit
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # idle BLAS threads spin and bill CPU time
+import numpy as np  # noqa: E402
+from numba import njit  # noqa: E402
 
-from hsim.engine import calendar, queue
+from hsim.engine import calendar, queue  # noqa: E402
 
 
 # No reference counting, as in the event loop: with it, numba counts references to every array
