@@ -63,3 +63,61 @@ def test_predict_all_is_predict_for_every_particle(dim, kind, phi, resting):
     assert paired.sum() > s.n // 3  # most particles have a collision ahead
     if resting > 0.0:
         assert np.any(~paired)  # and some rest, own event only (refresh at inf, or a wall)
+
+
+def _dispatchers(package):
+    """Every numba dispatcher defined in ``package``'s modules."""
+    import importlib
+    import pkgutil
+    from numba.core.registry import CPUDispatcher
+    for info in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
+        module = importlib.import_module(info.name)
+        for name, obj in vars(module).items():
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == info.name:
+                yield info.name + "." + name, obj
+
+
+def test_everything_the_loop_inlines_by_llvm_sets_its_own_reference_counting():
+    """A ``forceinline`` function is inlined into the loop from its typed copy, whose reference
+    counting (numba's ``_nrt``) is that of the first caller to compile it unless set on the
+    function itself: see the next test."""
+    import hsim
+    inlined = {name: d for name, d in _dispatchers(hsim) if d.targetoptions.get("forceinline")}
+    assert "hsim.engine.calendar.top" in inlined and "hsim.engine.cells.refresh" in inlined
+    assert {name for name, d in inlined.items() if d.targetoptions.get("_nrt") is not False} \
+        == set()
+
+
+_COUNTING_CALLER = """
+import re, numpy as np
+from numba import njit
+from hsim.engine import calendar
+
+@njit  # numba's default: reference counting on
+def caller(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
+    return calendar.top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
+
+n = 8
+ev_t = np.arange(n, dtype=np.float64)
+q = (np.zeros(n, np.int32), np.zeros(n), np.zeros(n, np.int32), np.zeros(n, np.int32),
+     np.zeros(n, np.int32), np.zeros(calendar.n_buckets(n) + 1, np.int32),
+     np.zeros(7, np.int64), np.zeros(2))
+calendar.build(ev_t, *q)
+assert caller(ev_t, *q) == 0
+counts = lambda d: len(re.findall(r"call [^\\n]*@NRT_(?:incref|decref)", d.inspect_llvm(d.signatures[0])))
+print(counts(caller), counts(calendar.top))
+"""
+
+
+def test_a_counting_caller_compiling_the_queue_first_gives_it_no_reference_counts(tmp_path):
+    """The calendar's ``top``, compiled first for a caller that counts references (in a fresh
+    cache, so that it is compiled here), counts none itself; the caller does, which shows that
+    the count is seen."""
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    out = subprocess.run([sys.executable, "-c", _COUNTING_CALLER], env=env, capture_output=True,
+                         text=True, check=True).stdout.split()
+    caller, top = map(int, out)
+    assert caller > 0 and top == 0

@@ -76,7 +76,7 @@ def virial(a, b, r, va, vb, vel, mass, n, dim):
     return 0.5 * r * (mass[b] * db - mass[a] * da)
 
 
-@njit(cache=True, forceinline=True)  # into the loop with cells.refresh
+@njit(cache=True, _nrt=False, forceinline=True)  # into the loop with cells.refresh
 def anchor_point(i, t, pos, vel, tloc, skin, lead, L, dim, bc, p):
     """Where particle ``i`` is re-anchored at time ``t``: ``lead·skin_i`` ahead of its position
     along its velocity, into ``p``.

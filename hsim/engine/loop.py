@@ -18,6 +18,12 @@ dozens of arrays on the stack at every event (1.17× slower at N = 10^4, η = 0.
 η = 0.5); IR-inlined, a variant's compile took 12–15 s instead of ~6 s, and ``predict``
 IR-inlined took ~1 s of each variant's compile more than now, at the same speed.
 
+Each of those sets ``_nrt=False`` itself. A typed copy is made once per signature, with the
+reference counting of whatever caller compiled it first (numba's flags are inherited when not
+set), and kept on disk: a copy first compiled for a counting caller would carry its counts
+into every loop that inlines it later, in that process or after (the calendar's, so compiled,
+made a hold loop of ``scripts/bench_queue.py`` 2.8× slower).
+
 Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)::
 
     rec, mass, spin, params, L, e_wall, anchor, skin, reach, lead               system
