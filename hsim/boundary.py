@@ -15,7 +15,7 @@ OPEN, PERIODIC, WALLS = 0, 1, 2
 KINDS = {"open": OPEN, "periodic": PERIODIC, "walls": WALLS}
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def min_image(dx, L, bc):
     """Nearest-image displacement for periodic boxes, ``dx`` otherwise.
 
@@ -31,7 +31,7 @@ def min_image(dx, L, bc):
     return dx
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def wrap(x, L, bc):
     """Fold ``x`` into ``[0, L)`` for periodic boxes (valid for ``−L ≤ x < 2L``); identity else."""
     if bc == PERIODIC:
@@ -44,7 +44,7 @@ def wrap(x, L, bc):
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def wall_time(i, pos, vel, tloc, rad, L, dim):
     """Earliest time sphere ``i`` touches a wall of the box ``[0, L]^d``; returns ``(t, code)``.
 
@@ -73,7 +73,7 @@ def wall_time(i, pos, vel, tloc, rad, L, dim):
     return tloc[i] + best, code
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def reflect_wall(i, code, vel, mass, e_wall):
     """Reflect the normal velocity of sphere ``i`` off wall ``code``: ``v_n → −e v_n``.
 

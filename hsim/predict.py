@@ -10,7 +10,7 @@ from numba import njit
 from .boundary import min_image
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def contact_dt(r2, b, v2, s2):
     """Stable time to contact of two spheres (Bannerman et al. 2014; REFERENCE.md §1).
 
@@ -88,13 +88,13 @@ def pair_time_before(i, j, best, pos, vel, tloc, rad, L, dim, bc):
                             False)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def skip_slack(best):
     """The absolute widening ``1e-15 |best| + 1e-300`` of :func:`pair_time_before`'s bound."""
     return abs(best) * 1e-15 + 1e-300
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def skip_bound(best, t0, slack):
     """``−2h`` for the horizon ``h = (best − t0)(1 + 1e-10) + slack``, how far past ``t0`` a root
     may lie and not be skipped: the factor of :func:`pair_bound`'s test ``c > −2b·h``, formed
@@ -152,7 +152,7 @@ def pair_root(i, j, t0, r2, b, v2, s, pos, vel, tloc, L, dim, bc):
 TINY_V2 = 1e-280  # below this |v|², b² and v² c lose digits or underflow to zero
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _scaled_contact_dt(i, j, pos, vel, dti, dtj, s, L, dim, bc):
     """:func:`contact_dt` with the relative velocity scaled to unit size first.
 
@@ -177,7 +177,7 @@ def _scaled_contact_dt(i, j, pos, vel, dti, dtj, s, L, dim, bc):
     return contact_dt(r2, b, v2, s * s) / w
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def refresh_time(i, pos, vel, tloc, anchor, skin, L, dim, bc):
     """Time at which particle ``i`` is ``skin[i]`` away from its anchor (last refresh point).
 

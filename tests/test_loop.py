@@ -65,27 +65,48 @@ def test_predict_all_is_predict_for_every_particle(dim, kind, phi, resting):
         assert np.any(~paired)  # and some rest, own event only (refresh at inf, or a wall)
 
 
-def _dispatchers(package):
-    """Every numba dispatcher defined in ``package``'s modules."""
-    import importlib
-    import pkgutil
+def _reached(fn, seen):
+    """The numba dispatchers that ``fn``'s code names, as globals or as module attributes
+    (``calendar.top``), and those that theirs name, into ``seen`` (qualified name: dispatcher)."""
+    import dis
+    import inspect
     from numba.core.registry import CPUDispatcher
-    for info in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
-        module = importlib.import_module(info.name)
-        for name, obj in vars(module).items():
-            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == info.name:
-                yield info.name + "." + name, obj
+    codes, stack = [], [fn.__code__]
+    while stack:
+        code = stack.pop()
+        codes.append(code)
+        stack += [c for c in code.co_consts if inspect.iscode(c)]
+    for code in codes:
+        ins = list(dis.get_instructions(code))
+        for a, b in zip(ins, ins[1:] + ins[-1:]):
+            if a.opname != "LOAD_GLOBAL":
+                continue
+            obj = fn.__globals__.get(a.argval)
+            if inspect.ismodule(obj) and b.opname in ("LOAD_ATTR", "LOAD_METHOD"):
+                obj = getattr(obj, b.argval, None)
+            if isinstance(obj, CPUDispatcher):
+                name = obj.py_func.__module__ + "." + obj.py_func.__qualname__
+                if name not in seen:
+                    seen[name] = obj
+                    _reached(obj.py_func, seen)
+    return seen
 
 
-def test_everything_the_loop_inlines_by_llvm_sets_its_own_reference_counting():
-    """A ``forceinline`` function is inlined into the loop from its typed copy, whose reference
-    counting (numba's ``_nrt``) is that of the first caller to compile it unless set on the
-    function itself: see the next test."""
-    import hsim
-    inlined = {name: d for name, d in _dispatchers(hsim) if d.targetoptions.get("forceinline")}
-    assert "hsim.engine.calendar.top" in inlined and "hsim.engine.cells.refresh" in inlined
-    assert {name for name, d in inlined.items() if d.targetoptions.get("_nrt") is not False} \
-        == set()
+def test_everything_the_loop_calls_counts_no_references_whoever_compiles_it():
+    """A function the loop does not inline in numba's IR (``inline="always"``) is linked in from
+    its own typed copy, made once per signature with the reference counting of the first caller
+    to compile it, unless the function sets ``_nrt`` itself (next test). Every such function the
+    loop reaches must set ``_nrt=False``; IR-inlined ones take their caller's."""
+    from hsim.engine.loop import make_loop
+    from hsim.resolvers import RESTITUTION
+    run = make_loop(3, KINDS["walls"], RESTITUTION)  # the code of every variant: constants prune
+    reached = _reached(run.py_func, {})          # only when it is compiled
+    assert {"hsim.engine.calendar.top", "hsim.engine.cells.refresh", "hsim.predict.contact_dt",
+            "hsim.engine.events.advance", "hsim.boundary.wall_time"} <= set(reached)
+    counting = sorted(name for name, d in reached.items()
+                      if d.targetoptions.get("inline") != "always"
+                      and d.targetoptions.get("_nrt") is not False)
+    assert counting == []
 
 
 _COUNTING_CALLER = """

@@ -30,7 +30,7 @@ REACHED, BUDGET, GROW, INVALID, COLLAPSED, MERGED, GROW_CELLS = range(7)
 NO_END = 2 ** 62  # an ``events_end`` that no run reaches
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def advance(i, t, pos, vel, tloc, L, dim, bc):
     """Move particle ``i`` on its straight line to time ``t`` and make ``t`` its local time."""
     dt = t - tloc[i]
@@ -39,7 +39,7 @@ def advance(i, t, pos, vel, tloc, L, dim, bc):
     tloc[i] = t
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def contact_normal(i, j, pos, L, dim, bc, n):
     """Unit normal from ``i`` to ``j`` into ``n`` (both at the same local time); returns distance."""
     r2 = 0.0
@@ -53,7 +53,7 @@ def contact_normal(i, j, pos, L, dim, bc, n):
     return r
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def normal_speed(j, vel, n, dim):
     """``v_j · n``."""
     s = 0.0
@@ -62,7 +62,7 @@ def normal_speed(j, vel, n, dim):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def virial(a, b, r, va, vb, vel, mass, n, dim):
     """The collision virial ``r |Δp_n|`` of a contact at distance ``r`` along ``n`` (from ``a``
     to ``b``), whose normal speeds were ``va`` and ``vb`` before: ``r (m_b Δv_b − m_a Δv_a)·n/2``.

@@ -18,11 +18,12 @@ dozens of arrays on the stack at every event (1.17× slower at N = 10^4, η = 0.
 η = 0.5); IR-inlined, a variant's compile took 12–15 s instead of ~6 s, and ``predict``
 IR-inlined took ~1 s of each variant's compile more than now, at the same speed.
 
-Each of those sets ``_nrt=False`` itself. A typed copy is made once per signature, with the
-reference counting of whatever caller compiled it first (numba's flags are inherited when not
-set), and kept on disk: a copy first compiled for a counting caller would carry its counts
-into every loop that inlines it later, in that process or after (the calendar's, so compiled,
-made a hold loop of ``scripts/bench_queue.py`` 2.8× slower).
+Every function the loop links in, plain or ``forceinline`` (all but the IR-inlined ones), sets
+``_nrt=False`` itself. A typed copy is made once per signature, with the reference counting of
+whatever caller compiled it first (numba's flags are inherited when not set), and kept on
+disk: a copy first compiled for a counting caller would carry its counts into every loop that
+inlines it later, in that process or after (the calendar's, so compiled, made a hold loop of
+``scripts/bench_queue.py`` 2.8× slower).
 
 Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)::
 
@@ -67,7 +68,7 @@ def make_loop(dim, bc, kernel_id, user_kernel=None, collapse_mode=0):
     return _make_loop(dim, bc, kernel_id, user_kernel, collapse_mode)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def own_event(ui, pos, vel, tloc, rad, L, anchor, skin, dim, bc):
     """Particle ``ui``'s own event ``(t, code)``: its refresh (code ``n + 2·dim``) or, when
     strictly sooner, its wall contact (code ``n + wall``)."""
@@ -108,7 +109,7 @@ def predict(i, now, pos, vel, tloc, rad, L, anchor, skin, ev_t, ev_code, ev_pver
         ev_pver[i] = ver[code]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def earlier(t, j, best, code):
     """Whether pair ``(t, j)`` comes before event ``(best, code)``: in the queue's order
     (:func:`~hsim.engine.queue.less`: sooner, ties to the lower index), and only at a finite
