@@ -92,17 +92,31 @@ def _reached(fn, seen):
     return seen
 
 
-def test_everything_the_loop_calls_counts_no_references_whoever_compiles_it():
+def _kernel(which):
+    from hsim.engine import cells
+    from hsim.engine.loop import make_loop, predictor
+    from hsim.resolvers import RESTITUTION
+    walls = KINDS["walls"]  # the code of every variant: constants prune only when it compiles
+    return {"loop": lambda: make_loop(3, walls, RESTITUTION), "predict_all":
+            lambda: predictor(3, walls), "list_builder": lambda: cells.list_builder(3, walls)}[
+        which]()
+
+
+@pytest.mark.parametrize("which, expected", [
+    ("loop", {"hsim.engine.calendar.top", "hsim.engine.cells.refresh", "hsim.predict.contact_dt",
+              "hsim.engine.events.advance", "hsim.boundary.wall_time"}),
+    ("predict_all", {"hsim.engine.loop.own_event", "hsim.predict.contact_dt"}),
+    ("list_builder", set())])
+def test_everything_the_loop_calls_counts_no_references_whoever_compiles_it(which, expected):
     """A function the loop does not inline in numba's IR (``inline="always"``) is linked in from
     its own typed copy, made once per signature with the reference counting of the first caller
     to compile it, unless the function sets ``_nrt`` itself (next test). Every such function the
-    loop reaches must set ``_nrt=False``; IR-inlined ones take their caller's."""
-    from hsim.engine.loop import make_loop
-    from hsim.resolvers import RESTITUTION
-    run = make_loop(3, KINDS["walls"], RESTITUTION)  # the code of every variant: constants prune
-    reached = _reached(run.py_func, {})          # only when it is compiled
-    assert {"hsim.engine.calendar.top", "hsim.engine.cells.refresh", "hsim.predict.contact_dt",
-            "hsim.engine.events.advance", "hsim.boundary.wall_time"} <= set(reached)
+    loop reaches must set ``_nrt=False``; IR-inlined ones take their caller's. Likewise for the
+    kernels that predict all events and build all lists."""
+    kernel = _kernel(which)
+    assert kernel.targetoptions.get("_nrt") is False
+    reached = _reached(kernel.py_func, {})
+    assert expected <= set(reached) and len(reached) > 5
     counting = sorted(name for name, d in reached.items()
                       if d.targetoptions.get("inline") != "always"
                       and d.targetoptions.get("_nrt") is not False)
