@@ -139,7 +139,8 @@ q = (np.zeros(n, np.int32), np.zeros(n), np.zeros(n, np.int32), np.zeros(n, np.i
      np.zeros(7, np.int64), np.zeros(2))
 calendar.build(ev_t, *q)
 assert caller(ev_t, *q) == 0
-counts = lambda d: len(re.findall(r"call [^\\n]*@NRT_(?:incref|decref)", d.inspect_llvm(d.signatures[0])))
+def counts(d):
+    return len(re.findall(r"call [^\\n]*@NRT_(?:incref|decref)", d.inspect_llvm(d.signatures[0])))
 print(counts(caller), counts(calendar.top))
 """
 

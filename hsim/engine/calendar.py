@@ -97,7 +97,7 @@ def remove(i, heap, hkey, hpos, bnext, bprev, bhead, qi):
             qi[LISTED] -= 1
 
 
-@njit(cache=True, _nrt=False, forceinline=True)  # inlined by LLVM into the loop: see hsim.engine.loop
+@njit(cache=True, _nrt=False, forceinline=True)  # LLVM inlines it: see hsim.engine.loop
 def update(i, t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
     """Give particle ``i`` the key ``t``: in place if it stays in the heap, else re-filed."""
     ui = np.uint32(i)  # unsigned: no negative-index wraparound on each access
