@@ -78,7 +78,7 @@ def _reached(fn, seen):
         stack += [c for c in code.co_consts if inspect.iscode(c)]
     for code in codes:
         ins = list(dis.get_instructions(code))
-        for a, b in zip(ins, ins[1:] + ins[-1:]):
+        for a, b in zip(ins, ins[1:]):  # a code object ends in a return, never a load
             if a.opname != "LOAD_GLOBAL":
                 continue
             obj = fn.__globals__.get(a.argval)
@@ -93,13 +93,17 @@ def _reached(fn, seen):
 
 
 def _kernel(which):
+    """One of the compiled kernels, uncompiled: its Python code holds every branch (the
+    constants prune them only as it compiles), so walls reach the wall code too."""
     from hsim.engine import cells
     from hsim.engine.loop import make_loop, predictor
     from hsim.resolvers import RESTITUTION
-    walls = KINDS["walls"]  # the code of every variant: constants prune only when it compiles
-    return {"loop": lambda: make_loop(3, walls, RESTITUTION), "predict_all":
-            lambda: predictor(3, walls), "list_builder": lambda: cells.list_builder(3, walls)}[
-        which]()
+    walls = KINDS["walls"]
+    if which == "loop":
+        return make_loop(3, walls, RESTITUTION)
+    if which == "predict_all":
+        return predictor(3, walls)
+    return cells.list_builder(3, walls)
 
 
 @pytest.mark.parametrize("which, expected", [

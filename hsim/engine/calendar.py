@@ -7,8 +7,8 @@ current bucket, sit in a small indexed binary heap (:mod:`hsim.engine.queue`), w
 exactly, ties to the lower index as in the reference engine. Events of the next ``nb − 1``
 buckets sit unsorted in doubly linked lists, one per bucket (``B mod nb``); later ones in an
 overflow list that is re-filed once per ``nb`` buckets. With ``w`` a few events' spacing, an
-update is O(1): unlink, then push onto a list. ``top`` and ``update`` are called, not inlined,
-so every compiled loop variant shares one copy of them (inlining doubled the compile time).
+update is O(1): unlink, then push onto a list. numba types ``top`` and ``update`` once, and
+LLVM inlines that copy into every loop variant (``forceinline``; see :mod:`hsim.engine.loop`).
 
 Arrays (owned by :class:`hsim.engine.fast.FastEngine`)::
 
