@@ -1,9 +1,13 @@
-"""The prefetch hint: it reaches LLVM as ``llvm.prefetch`` and changes nothing it touches."""
+"""The prefetch hint: it reaches LLVM as ``llvm.prefetch`` and changes nothing it touches, and
+the loop's prefetching two events ahead changes no event."""
 import numpy as np
 import pytest
 from numba import njit
 from numba.core.errors import TypingError
 
+import hsim
+from hsim.engine import fast
+from hsim.engine.events import COUNTER_NAMES
 from hsim.engine.prefetch import prefetch_row
 
 
@@ -48,3 +52,31 @@ def test_prefetch_of_a_1d_field_view_changes_nothing():
 def test_prefetch_refuses_a_3d_array():
     with pytest.raises(TypingError):
         _touch_rows(np.zeros((4, 2, 2)), np.array([1]))
+
+
+DEEP_CASES = [(3, "periodic", "elastic", 400), (2, "walls", "restitution", 300),
+              (1, "periodic", "restitution", 80)]
+
+
+@pytest.mark.parametrize("dim, box, model, n", DEEP_CASES,
+                         ids=["-".join(map(str, c[:3])) for c in DEEP_CASES])
+def test_prefetching_two_events_ahead_changes_no_event(make_gas, monkeypatch, dim, box, model,
+                                                       n):
+    """Large systems prefetch the next event's neighbours and partner a whole event ahead
+    (``FastEngine.deep``); forced on for a small gas, the run is the same bit for bit: the
+    collision log, the state, the counters and the accumulators."""
+    scene = make_gas(dim, box, model, n=n, e=0.9)
+    runs = {}
+    for deep in (False, True):
+        monkeypatch.setattr(fast, "DEEP_PREFETCH", 0 if deep else fast.DEEP_PREFETCH)
+        sim = hsim.Simulation(scene, log_capacity=20 * n)
+        assert sim.engine.deep is deep
+        assert sim.run(events=15 * n) == "max_events"
+        runs[deep] = sim
+    a, b = runs[False], runs[True]
+    assert len(a.collision_log) == a.diagnostics()["collisions"] > 10 * n
+    assert a.collision_log == b.collision_log
+    for key in ("position", "velocity", "collisions"):
+        assert np.array_equal(a.state[key], b.state[key]), key
+    assert np.array_equal(a.system.counters, b.system.counters)
+    assert np.array_equal(a.system.accum, b.system.accum)

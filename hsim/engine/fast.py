@@ -27,6 +27,10 @@ from .loop import make_loop, predictor
 MAX_CELLS_PER_PARTICLE = 4
 ROW_SLOTS = 16  # most cell-row slots per particle before the grid is made coarser
 REGRID_MARGIN = 0.5  # an open grid made afresh mid-run reaches this far past the anchors
+# From this many particles the loop prefetches two events ahead (hsim.engine.prefetch): their
+# records (~340 bytes each) no longer fit in the caches. Below, it only costs instructions
+# (0.96x at N = 10^4, eta = 0.2).
+DEEP_PREFETCH = 1 << 16
 ROWS = ("sort", "kept", "fixed")  # sorted now and at syncs; as given now; as given for good
 EVENT_RECORD = np.dtype([("t", "f8"), ("code", "i4"), ("pver", "i4"), ("ver", "i4"),
                          ("hpos", "i4"), ("spare", "i4", 2)])  # 32 bytes: two per cache line
@@ -83,6 +87,7 @@ class FastEngine(Engine):
         self.tag = np.zeros(1, np.int64)
         self.cap = 16
         self.work = np.zeros((2, s.dim))
+        self.deep = n >= DEEP_PREFETCH
         self._candidates(256)  # grown by rebuild if a cell's surroundings hold more
         self.rebuild()
         self.run(0.0, 0)  # compile (or load from the on-disk cache) before the clock starts
@@ -297,7 +302,7 @@ class FastEngine(Engine):
                 self.ccount, self.crow, self.cellof, self.cbuf, self.abuf,
                 s.cstate, s.cint, self._cparams, self._tc_params, self._creport,
                 s.counters, s.accum, self.log_i, self.log_j, self.log_t, self.work, self.origin,
-                float(t_end), left, int(events_end))
+                float(t_end), left, int(events_end), self.deep)
             if status == GROW:
                 self._grow()
             elif status == GROW_CELLS:

@@ -32,7 +32,8 @@ Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)
     heap, hkey, hpos, bnext, bprev, bhead, qi, qf                               queue (calendar)
     nl, nn, scratch, stamp, tag, gi, gf, ccount, crow, cellof, cbuf, abuf      neighbour search
     cstate, cint, cparams, tc_params, creport                  collapse (hsim.engine.collapse)
-    counters, accum, log_i, log_j, log_t, work (2, d), origin, t_end, budget, events_end
+    counters, accum, log_i, log_j, log_t, work (2, d), origin, t_end, budget, events_end,
+    deep                                   prefetch two events ahead (hsim.engine.prefetch)
 
 ``rec`` is :class:`hsim.engine.system.System`'s record array, of which the loop takes the
 ``pos``, ``vel``, ``tloc`` and ``rad`` views itself; its rows must be ``2d + 2`` contiguous
@@ -200,7 +201,8 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
             ev_t, ev_code, ev_pver, ver, ncoll, heap, hkey, hpos, bnext, bprev, bhead, qi, qf,
             nl, nn, scratch, stamp, tag, gi, gf, ccount, crow, cellof, cbuf, abuf,
             cstate, cint, cparams, tc_params, creport,
-            counters, accum, log_i, log_j, log_t, work, origin, t_end, budget, events_end):
+            counters, accum, log_i, log_j, log_t, work, origin, t_end, budget, events_end,
+            deep):
         # Rows of 2d + 2 contiguous float64, as System makes them; the test is never taken, but
         # after it LLVM knows the row stride, a shift in place of a multiply by a spilled value
         if rec.strides[0] != 8 * (2 * DIM + 2) or rec.strides[1] != 8:
@@ -220,8 +222,25 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
             i = calendar.top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
             if i < 0:
                 return REACHED
-            if qi[calendar.HSIZE] > 2:  # start loading the next events' particles, one event ahead
-                for h in range(1, 3):
+            hs = qi[calendar.HSIZE]
+            if hs > 2:  # start loading the next events' particles, one event ahead
+                top = 3
+                if deep:
+                    # The next event's particle is in heap slot 1 or 2, and its rows were
+                    # started an event ago (slots 1-6 hold the event after next): start its
+                    # neighbours' records and its partner's rows now, a whole event ahead
+                    top = min(hs, 7)
+                    for h in range(1, 3):
+                        nx = heap[h]
+                        for q in range(nn[nx]):
+                            prefetch_row(pos, nl[nx, q])
+                        c = ev_code[nx]
+                        if c < n:
+                            prefetch_row(pos, c)
+                            prefetch_row(nl, c)
+                            prefetch_row(ev_t, c)
+                            prefetch_row(nn, c)
+                for h in range(1, top):
                     nx = heap[h]
                     prefetch_row(pos, nx)
                     prefetch_row(nl, nx)
@@ -246,6 +265,9 @@ def _make_loop(DIM, BC, RES, user_kernel, MODE):
                 prefetch_row(nn, j)
                 prefetch_row(mass, j)
                 prefetch_row(ncoll, j)
+                if deep:
+                    for q in range(nn[j]):  # its list row came an event ahead
+                        prefetch_row(pos, nl[j, q])
                 if ver[j] != ev_pver[i]:
                     counters[STALE] += 1
                 else:

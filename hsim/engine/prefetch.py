@@ -17,6 +17,14 @@ each other's arithmetic. There are these places:
   ~1 % slower at 10^3 (both versions in one process, windows alternated);
 - a cell scan prefetches the anchors of all its candidates (the rows of its cells, copied
   into one buffer) before it tests them.
+- from 2^16 particles on (``FastEngine.deep``), when the records no longer fit in the caches,
+  the loop goes one event further: slots 1 and 2 hold the next event's particle, whose list
+  row and event record were started an event ago (slots 1-6 hold the event after next, and
+  get the rows above), so it starts that particle's neighbours' records and its partner's
+  rows a whole event ahead, and a popped partner's neighbours' records at once. At
+  N = 10^6, η = 0.4 that measured 1.026 in eight processes (0.994–1.056), at 10^5, η = 0.2
+  1.033 (four, 1.027–1.048); at 10^4 the same code cost 4 % (0.957), so smaller systems do
+  without it.
 
 A prefetch never changes a result: it is only a hint, and nothing is written.
 """
