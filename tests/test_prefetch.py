@@ -7,7 +7,6 @@ from numba.core.errors import TypingError
 
 import hsim
 from hsim.engine import fast
-from hsim.engine.events import COUNTER_NAMES
 from hsim.engine.prefetch import prefetch_row
 
 
@@ -68,7 +67,8 @@ def test_prefetching_two_events_ahead_changes_no_event(make_gas, monkeypatch, di
     scene = make_gas(dim, box, model, n=n, e=0.9)
     runs = {}
     for deep in (False, True):
-        monkeypatch.setattr(fast, "DEEP_PREFETCH", 0 if deep else fast.DEEP_PREFETCH)
+        if deep:
+            monkeypatch.setattr(fast, "DEEP_PREFETCH", 0)
         sim = hsim.Simulation(scene, log_capacity=20 * n)
         assert sim.engine.deep is deep
         assert sim.run(events=15 * n) == "max_events"
