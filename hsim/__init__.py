@@ -1,20 +1,17 @@
 """hsim: event-driven hard-sphere collision simulator.
 
 Start with :class:`hsim.Simulation` and the scene schema in :mod:`hsim.scene`.
+
+Importing hsim changes nothing else in the process: thread counts and the allocator are the
+user's (the ``hsim`` command and the benchmarks fix glibc's mmap threshold themselves, see
+:mod:`hsim._malloc`), and numba's cache directory changes for hsim's own kernels only
+(:mod:`hsim._jitcache`).
 """
-import os as _os
-
 __version__ = "0.1.0"
-
-_os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # idle BLAS threads spin and bill CPU time
 
 from ._jitcache import configure_cache as _configure_cache  # noqa: E402
 
 _configure_cache()
-
-from ._malloc import fix_mmap_threshold as _fix_mmap_threshold  # noqa: E402
-
-_fix_mmap_threshold()  # large arrays freed go back to the system (peak RSS = memory in use)
 
 from .collapse import CollapseError  # noqa: E402
 from .simulation import Simulation, SimulationError  # noqa: E402

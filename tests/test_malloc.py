@@ -1,4 +1,5 @@
-"""hsim fixes glibc's mmap threshold: freed large arrays go back to the system."""
+"""glibc's mmap threshold: the hsim command fixes it, so freed large arrays go back to the
+system; importing hsim leaves it alone."""
 import os
 import subprocess
 import sys
@@ -8,8 +9,10 @@ import pytest
 PROBE = """
 import sys
 import numpy as np
-if sys.argv[1] == "hsim":
-    import hsim
+import hsim
+if sys.argv[1] == "fixed":
+    from hsim._malloc import fix_mmap_threshold
+    fix_mmap_threshold()
 def rss():
     return int(open('/proc/self/statm').read().split()[1]) * 4096 / 2**20
 a = np.ones(2 ** 21); del a  # 16 MiB, a mapping of its own; freeing it raised the threshold
@@ -31,9 +34,9 @@ def retained(mode):
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
-def test_freed_large_arrays_return_to_the_system_once_hsim_is_imported():
+def test_freed_large_arrays_return_to_the_system_once_the_threshold_is_fixed():
     from hsim._malloc import fix_mmap_threshold
     if not fix_mmap_threshold():
         pytest.skip("not glibc")
-    assert retained("numpy") > 6.0  # glibc's own rule keeps the 8 MiB (the probe can fail)
-    assert retained("hsim") < 1.0
+    assert retained("imported") > 6.0  # glibc's own rule keeps the 8 MiB: import changed nothing
+    assert retained("fixed") < 1.0
