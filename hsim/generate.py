@@ -396,7 +396,7 @@ def uniform_sphere(n: int, packing_fraction: float, temperature: float, radius: 
     spheres can overlap. Velocities: Maxwellian at ``temperature`` (0: a cold cloud) with zero
     total momentum, as in :func:`random_gas`, and the spheres are numbered along a Morton curve
     (:func:`morton_order`). This is the cold uniform cloud of the self-gravity studies
-    (REFERENCE.md §7).
+    (docs/theory.md §7).
     """
     unit = {2: math.pi, 3: 4.0 * math.pi / 3.0}[dimension]
     ball = radius * (n / packing_fraction) ** (1.0 / dimension)

@@ -1,0 +1,131 @@
+"""What a scene switches on, in words: the text of ``hsim check``.
+
+:func:`active_components` maps each part of the engine (boundary, walls, collisions, collapse,
+gravity, spin, run, output) to one line saying whether it is on and with which parameters.
+"""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from .collisions import (AggregateBounce, Elastic, Merge, PowerLaw, Restitution, Rough, Stick,
+                         UserCollision, Viscoelastic)
+
+if TYPE_CHECKING:
+    from .schema import Box, Collapse, Gravity, Particles, Run, Scene
+
+
+def active_components(scene: Scene) -> dict[str, str]:
+    """Which parts of the engine the scene switches on, for ``hsim check``.
+
+    Example:
+        >>> scene = load_scene("configs/three_ball_collapse.yaml")  # doctest: +SKIP
+        >>> active_components(scene)["boundary"]  # doctest: +SKIP
+        'open (no wall events, no images)'
+    """
+    box, out = scene.box, scene.output
+    return {
+        "dimension": str(scene.dimension),
+        "engine": scene.engine,
+        "particles": _describe_particles(scene.particles),
+        "boundary": _describe_boundary(box),
+        "walls": f"on (e={box.e:g})" if box.kind == "walls" else "off",
+        "collisions": _describe_collisions(scene.collisions),
+        "collapse": _describe_collapse(scene.collapse),
+        "gravity": _describe_gravity(scene.gravity),
+        "spin": _describe_spin(scene.collisions),
+        "run": _describe_run(scene.run),
+        "output": "off (no trajectory file)" if out is None else
+                  f"{out.path} (frame every {out.every:g}, checkpoint every "
+                  f"{out.checkpoint_every:g})",
+    }
+
+
+def _describe_particles(particles: Particles) -> str:
+    if particles.generate is not None:
+        g = particles.generate
+        return (f"random_gas n={g.n} packing_fraction={g.packing_fraction:g} "
+                f"temperature={g.temperature:g} seed={g.seed}")
+    if particles.from_ is not None:
+        return f"from {particles.from_} (last frame)"
+    return f"{len(particles.position)} explicit"
+
+
+def _describe_boundary(box: Box) -> str:
+    if box.kind == "open":
+        return "open (no wall events, no images)"
+    size = "x".join(f"{length:g}" for length in box.size)
+    if box.kind == "periodic":
+        return f"periodic {size} (minimum image, no wall events)"
+    return f"walls {size} (wall events, no images)"
+
+
+def _describe_e(e: float | PowerLaw | Viscoelastic) -> str:
+    if isinstance(e, PowerLaw):
+        return f"power(v_c={e.v_c:g}, exponent={e.exponent:g})"
+    if isinstance(e, Viscoelastic):
+        return f"viscoelastic(v_star={e.v_star:g})"
+    return f"{e:g}"
+
+
+def _describe_collisions(collisions: Elastic | Restitution | Rough | UserCollision) -> str:
+    if isinstance(collisions, Restitution):
+        return f"restitution e={_describe_e(collisions.e)}"
+    if isinstance(collisions, Rough):
+        if collisions.beta is not None:
+            tangential = f"beta={collisions.beta:g} (Walton)"
+        elif collisions.e_t is not None:
+            tangential = f"e_t={collisions.e_t:g} (pkdgrav; Walton beta={-collisions.e_t:g})"
+        else:
+            tangential = f"mu={collisions.mu:g} beta0={collisions.beta0:g} (Coulomb-limited Walton)"
+        return f"rough e={_describe_e(collisions.e)} {tangential}"
+    if isinstance(collisions, UserCollision):
+        return f"user {collisions.kernel} params={collisions.params}"
+    if isinstance(collisions, Merge):
+        when = "at every contact" if collisions.merge == "always" else "below the escape speed"
+        return f"merge {when}, else restitution e={_describe_e(collisions.e)}"
+    if isinstance(collisions, Stick):
+        if collisions.stick_below is None:
+            return "stick at first contact into rigid aggregates (body engine)"
+        return (f"stick below {collisions.stick_below:g}, else bounce with e={collisions.e:g} "
+                "(rigid aggregates, body engine)")
+    if isinstance(collisions, AggregateBounce):
+        rough = "" if collisions.e_t is None else f" e_t={collisions.e_t:g}"
+        return f"aggregate_bounce e={collisions.e:g}{rough} (rigid bodies, body engine)"
+    return "elastic"
+
+
+def _describe_spin(collisions: Elastic | Restitution | Rough | UserCollision) -> str:
+    if isinstance(collisions, (Rough, Merge)):
+        return f"on (N x 3 angular velocities, I = {collisions.inertia_factor:g} m R²)"
+    if isinstance(collisions, (Stick, AggregateBounce)):
+        return "on (per body: orientation, angular momentum, inertia tensor)"
+    return "off (no spin arrays)"
+
+
+def _describe_gravity(g: Gravity | None) -> str:
+    if g is None:
+        return "off (not compiled)"
+    dt = f"dt={g.dt:g}" if isinstance(g.dt, float) else f"dt=eta {g.dt.eta:g} of 1/sqrt(G rho_max)"
+    how = f"tree theta={g.theta:g}" if g.method == "tree" else "direct sum"
+    return f"kick-drift-kick, G={g.G:g}, {how}, {dt}"
+
+
+def _describe_collapse(c: Collapse) -> str:
+    rules = []
+    if c.tc is not None:
+        rules.append(f"TC tc={c.tc:g}")
+    if c.min_travel is not None:
+        rules.append(f"TC min_travel={c.min_travel:g} radii")
+    if not c.detect and not rules:
+        return "off (not compiled)"
+    detect = f"detect (burst {c.burst}, then {c.action})" if c.detect else "no detection"
+    return ", ".join([detect] + rules)
+
+
+def _describe_run(run: Run) -> str:
+    ends = []
+    if run.until is not None:
+        ends.append(f"t = {run.until:g}")
+    if run.max_events is not None:
+        ends.append(f"{run.max_events} events")
+    return "until " + " or ".join(ends) + f" (seed {run.seed})"

@@ -1,0 +1,337 @@
+"""The scene's schema: one pydantic model per section, and the rules across sections.
+
+A :class:`Scene` holds a :class:`Box`, :class:`Particles` (explicit, :class:`Generate` or
+``from`` a file), a ``collisions`` member (:mod:`hsim.scene.collisions`), :class:`Run`, an
+optional :class:`Output`, :class:`Collapse` and an optional :class:`Gravity`. Validating a
+scene also resolves the defaults that depend on other sections (the generated box, the wall
+restitution, the rough model's inertia factor, collapse detection, the checkpoint interval),
+so the scene is final once built.
+"""
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, Field, model_validator
+
+from hsim.errors import MISSING, SceneError
+
+from .collisions import (AggregateBounce, Collisions, Elastic, Merge, Stick, resolve_collisions,
+                         restitution_of)
+from .errors import counted
+from .limits import check_box_holds_spheres, check_generate, check_periodic_box, generated_box
+from .section import _resolve, _Section
+
+DEFAULT_RADIUS = 0.5
+DEFAULT_MASS = 1.0
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+Rows = list[list[float]]
+
+
+# --- box ---------------------------------------------------------------------------------
+
+
+class Box(_Section):
+    """The simulation box.
+
+    ``open``: unbounded, no wall events and no images. ``periodic``: minimum image in a box of
+    side lengths ``size``. ``walls``: hard walls at 0 and L on every axis, restitution ``e``.
+    """
+
+    kind: Literal["open", "periodic", "walls"] = Field(
+        "open", description="one of open, periodic, walls")
+    size: list[PositiveFloat] | None = Field(
+        None, description="a list of `dimension` positive side lengths")
+    e: float | None = Field(None, ge=0, le=1, description="a number in [0, 1]")
+
+    @model_validator(mode="after")
+    def _fits_kind(self) -> Box:
+        if self.kind == "open" and self.size is not None:
+            raise SceneError("size", self.size,
+                             "no size for an open box (use kind: periodic or walls to bound it)")
+        if self.kind != "walls" and self.e is not None:
+            raise SceneError("e", self.e, "no e unless kind is walls (it is the wall restitution)")
+        return self
+
+
+# --- particles ---------------------------------------------------------------------------
+
+
+class Generate(_Section):
+    """Generated initial state (see :mod:`hsim.generate`): ``random_gas`` fills a periodic or
+    walled box; ``uniform_sphere`` fills a ball in an open box (a cloud for self-gravity)."""
+
+    kind: Literal["random_gas", "uniform_sphere"] = Field(
+        "random_gas", description="one of random_gas, uniform_sphere")
+    n: int = Field(gt=0, description="a whole number of particles >= 1")
+    packing_fraction: float = Field(gt=0, lt=1, description="a number in (0, 1)")
+    temperature: float = Field(ge=0, description="a number >= 0")
+    seed: int = Field(0, ge=0, description="a whole number >= 0")
+    melt: int = Field(5, ge=0, le=10_000,
+                      description="a whole number of collisions per particle in [0, 10000]")
+
+
+class Particles(_Section):
+    """Initial particles from exactly one source: ``position`` + ``velocity``, ``generate`` or
+    ``from`` (the last frame of an H5MD file, radii and masses included).
+    """
+
+    position: Rows | None = Field(None, description="a list of N rows of `dimension` numbers")
+    velocity: Rows | None = Field(None, description="a list of N rows of `dimension` numbers")
+    radius: PositiveFloat | list[PositiveFloat] | None = Field(
+        None, description="a positive number, or a list of one per particle")
+    mass: PositiveFloat | list[PositiveFloat] | None = Field(
+        None, description="a positive number, or a list of one per particle")
+    generate: Generate | None = Field(
+        None, description="a mapping such as {n: 1000, packing_fraction: 0.3, temperature: 1.0}")
+    from_: str | None = Field(None, alias="from", min_length=1,
+                              description="the path of an H5MD file")
+
+    @model_validator(mode="after")
+    def _one_source(self) -> Particles:
+        sources = [key for key, value in
+                   (("position", self.position), ("generate", self.generate), ("from", self.from_))
+                   if value is not None]
+        if not sources:
+            raise SceneError("position", MISSING,
+                             "a particle source: position (with velocity), generate or from")
+        if len(sources) > 1:
+            value = getattr(self, _field_name(sources[1]))
+            if isinstance(value, BaseModel):
+                value = value.model_dump()
+            raise SceneError(sources[1], value,
+                             f"only one of position, generate, from (got {', '.join(sources)})")
+        if self.velocity is not None and self.position is None:
+            raise SceneError("velocity", self.velocity, "no velocity without position")
+        if self.position is not None and self.velocity is None:
+            raise SceneError("velocity", MISSING,
+                             "a list of N rows of `dimension` numbers, one per position row")
+        if self.from_ is not None:
+            self._reject_beside("from", "the file has them")
+        else:
+            if self.generate is not None:
+                self._reject_lists_beside_generate()
+            _resolve(self, radius=DEFAULT_RADIUS if self.radius is None else self.radius,
+                     mass=DEFAULT_MASS if self.mass is None else self.mass)
+        return self
+
+    def _reject_beside(self, source: str, why: str) -> None:
+        for key in ("radius", "mass"):
+            if getattr(self, key) is not None:
+                raise SceneError(key, getattr(self, key), f"no {key} beside {source} ({why})")
+
+    def _reject_lists_beside_generate(self) -> None:
+        for key in ("radius", "mass"):
+            if isinstance(getattr(self, key), list):
+                raise SceneError(key, getattr(self, key),
+                                 "a single positive number beside generate (equal spheres)")
+
+    def max_radius(self) -> float | None:
+        """The largest radius, or None when the radii are in a file."""
+        if self.radius is None:
+            return None
+        return max(self.radius) if isinstance(self.radius, list) else self.radius
+
+
+def _field_name(key: str) -> str:
+    return "from_" if key == "from" else key
+
+
+# --- run and output ----------------------------------------------------------------------
+
+
+class Run(_Section):
+    """When to stop (``until`` a time, after ``max_events``, or whichever comes first)."""
+
+    until: float | None = Field(None, gt=0, description="a positive end time")
+    max_events: int | None = Field(None, gt=0, description="a whole number of events >= 1")
+    seed: int = Field(0, ge=0, description="a whole number >= 0")
+
+    @model_validator(mode="after")
+    def _has_end(self) -> Run:
+        if self.until is None and self.max_events is None:
+            raise SceneError("until", MISSING,
+                             "a positive end time (run needs until, max_events or both)")
+        return self
+
+
+class Output(_Section):
+    """Trajectory file: a frame every ``every`` time units, a checkpoint every
+    ``checkpoint_every`` (default ``run.until / 10``, or ``10 * every`` without ``until``).
+    """
+
+    path: str = Field(min_length=1, description="a file path")
+    every: float = Field(gt=0, description="a positive time between frames")
+    checkpoint_every: float | None = Field(
+        None, gt=0, description="a positive time between checkpoints")
+
+
+# --- gravity -----------------------------------------------------------------------------
+
+
+class GravityStep(_Section):
+    """An adaptive kick step: ``eta`` times the dynamical time ``1/√(G ρ_max)``, per kick."""
+
+    eta: float = Field(gt=0, description="a positive fraction of the dynamical time")
+
+
+class Gravity(_Section):
+    """Self-gravity by kick–drift–kick leapfrog between events (docs/theory.md §7).
+
+    Kicks of ``dt`` (a time, or ``{eta: ...}``) from Barnes–Hut (``tree``, opening angle
+    ``theta``) or direct summation; collisions stay exact during each drift.
+    """
+
+    G: float = Field(1.0, gt=0, description="a positive gravitational constant")
+    method: Literal["tree", "direct"] = Field("tree", description="one of tree, direct")
+    theta: float = Field(0.5, gt=0, le=1.5, description="an opening angle in (0, 1.5]")
+    dt: PositiveFloat | GravityStep = Field(
+        description="a positive kick step, or {eta: 0.03} (a fraction of the dynamical time)")
+
+
+# --- inelastic collapse ------------------------------------------------------------------
+
+
+class Collapse(_Section):
+    """Inelastic collapse: detect it, and stop, raise or regularise (:mod:`hsim.collapse`).
+
+    ``detect`` defaults to on for inelastic models (off for elastic ones, which cannot
+    collapse). A collapse is ``burst`` consecutive *degenerate* collisions of one particle: each
+    within ``window`` of its previous one (default ``1e-9 σ_min/v_rms`` of the initial state),
+    after closing a gap below ``gap_floor`` times ``|x|_∞ + σ`` since then (round-off gaps), or
+    with a normal approach speed below ``speed_floor`` times the pair's speeds. ``action``:
+    ``stop`` ends the run with status ``collapsed``, ``error`` raises, ``tc`` applies the TC
+    model from the start: a collision is elastic if either partner collided less than ``tc``
+    before (Luding & McNamara 1998) or, pkdgrav's variant, travelled less than ``min_travel``
+    radii since its last collision. Detection stays on under ``tc`` as a safety net.
+    """
+
+    detect: bool | None = Field(None, description="true or false")
+    action: Literal["stop", "tc", "error"] = Field("stop", description="one of stop, tc, error")
+    tc: float | None = Field(None, gt=0, description="a positive time")
+    min_travel: float | None = Field(None, gt=0, description="a positive number of radii")
+    burst: int = Field(10, ge=2, description="a whole number of collisions >= 2")
+    window: float | None = Field(None, ge=0, description="a time >= 0")
+    speed_floor: float = Field(1e-9, ge=0, lt=1, description="a number in [0, 1)")
+    gap_floor: float = Field(1e-12, ge=0, lt=1, description="a number in [0, 1)")
+
+    @model_validator(mode="after")
+    def _tc_fits_action(self) -> Collapse:
+        regularised = self.tc is not None or self.min_travel is not None
+        if self.action == "tc" and not regularised:
+            raise SceneError("tc", MISSING,
+                             "a positive time tc and/or min_travel (a number of radii) for action tc")
+        if self.action != "tc" and regularised:
+            key = "tc" if self.tc is not None else "min_travel"
+            raise SceneError(key, getattr(self, key), f"no {key} unless action is tc")
+        return self
+
+
+def collapse_by_default(collisions: Any) -> bool:
+    """Detection is on by default for every model that can lose energy (all but e = 1).
+
+    Not for merging spheres: a pair approaching slower than its escape speed merges (with
+    ``merge: always`` every pair does), so the bounces of a collapse, whose speeds go to zero,
+    cannot happen.
+    """
+    if isinstance(collisions, (Elastic, Merge, Stick, AggregateBounce)):
+        return False  # (the body engine of aggregates has no collapse rule)
+    return getattr(collisions, "e", None) != 1
+
+
+# --- scene -------------------------------------------------------------------------------
+
+
+class Scene(_Section):
+    """A whole scene (see the module docstring for the YAML form)."""
+
+    name: str | None = Field(None, description="a text label")
+    dimension: int = Field(ge=1, le=3, description="one of 1, 2, 3")  # int: Literal takes True
+    engine: Literal["fast", "reference"] = Field("fast", description="one of fast, reference")
+    box: Box = Field(default_factory=Box,
+                     description="a mapping such as {kind: periodic, size: [10.0, 10.0]}")
+    particles: Particles = Field(
+        description="a mapping with position and velocity, generate or from")
+    collisions: Collisions = Field(default_factory=Elastic,
+                                   description="a mapping such as {model: restitution, e: 0.5}")
+    run: Run = Field(description="a mapping such as {until: 10.0}")
+    output: Output | None = Field(None, description="a mapping such as {path: out.h5, every: 0.1}")
+    collapse: Collapse = Field(default_factory=Collapse,
+                               description="a mapping such as {action: tc, tc: 1e-6}")
+    gravity: Gravity | None = Field(None,
+                                    description="a mapping such as {G: 1.0, method: tree, dt: 0.01}")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Scene:
+        resolve_collisions(self.collisions, self.dimension)
+        self._resolve_box()
+        if self.collapse.detect is None:
+            _resolve(self.collapse, detect=collapse_by_default(self.collisions))
+        if self.gravity is not None:
+            if self.box.kind == "periodic":
+                raise SceneError("gravity", self.gravity.model_dump(),
+                                 "no gravity in a periodic box (open or walls; periodic "
+                                 "self-gravity needs Ewald sums, which hsim does not do)")
+            if self.dimension == 1:
+                raise SceneError("gravity", self.gravity.model_dump(),
+                                 "no gravity in 1D (dimension 2 or 3)")
+        if isinstance(self.collisions, Merge):
+            self._check_merge()
+        if self.box.kind == "periodic" and self.particles.max_radius() is not None:
+            check_periodic_box(self.box.size, self.particles.max_radius(), self.engine)
+        if self.output is not None and self.output.checkpoint_every is None:
+            every = self.run.until / 10 if self.run.until is not None else 10 * self.output.every
+            _resolve(self.output, checkpoint_every=every)
+        return self
+
+    def _check_merge(self) -> None:
+        """Merging needs room (no walls) and, for the escape criterion, a ``G``."""
+        if self.box.kind == "walls":
+            raise SceneError("box.kind", "walls", "open or periodic (collisions.model merge: a "
+                                                  "merged sphere could cross a wall)")
+        if self.collisions.merge == "escape" and self.gravity is None:
+            raise SceneError("collisions.merge", "escape",
+                             "always, or a gravity section (the escape speed needs G)")
+        if isinstance(self.collisions.e, BaseModel):
+            raise SceneError("collisions.e", self.collisions.e.model_dump(),
+                             "a number in [0, 1] (merge bounces with a constant restitution)")
+
+    def _resolve_box(self) -> None:
+        box, generate, d = self.box, self.particles.generate, self.dimension
+        if generate is not None:
+            check_generate(generate, self.particles.radius, self.particles.mass)
+        if generate is not None and generate.kind == "uniform_sphere":
+            if box.kind != "open":
+                raise SceneError("box.kind", box.kind,
+                                 "open (particles.generate.kind uniform_sphere is an open cloud)")
+            if d == 1:
+                raise SceneError("particles.generate.kind", generate.kind,
+                                 "random_gas in 1D (uniform_sphere needs dimension 2 or 3)")
+            return
+        if generate is not None and box.kind == "open":
+            raise SceneError("box.kind", box.kind,
+                             "periodic or walls (particles.generate needs a bounded box)")
+        if box.kind == "open":
+            return
+        if box.size is not None and len(box.size) != d:
+            raise SceneError("box.size", box.size,
+                             f"a list of {counted(d, 'positive side length')} (one per dimension)")
+        if box.size is not None:
+            check_box_holds_spheres(box.size, box.kind, self.particles, self.engine)
+        if generate is not None:
+            size = generated_box(generate, self.particles.radius, d, box.size)
+            _resolve(box, size=size.tolist())
+        elif box.size is None:
+            raise SceneError("box.size", MISSING, f"a list of {counted(d, 'positive side length')} "
+                                                  f"(required for a {box.kind} box)")
+        if box.kind == "walls" and box.e is None:
+            _resolve(box, e=restitution_of(self.collisions))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fully resolved scene as plain data; ``load_scene(scene.to_dict()) == scene``."""
+        return self.model_dump(mode="python", by_alias=True, exclude_none=True)
+
+    def to_yaml(self) -> str:
+        """The fully resolved scene as YAML text (the form ``load_scene`` reads)."""
+        return yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None)
