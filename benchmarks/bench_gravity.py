@@ -1,4 +1,4 @@
-"""Benchmark hsim's Barnes–Hut gravity against pytreegrav (issue 6, item 2).
+"""hsim's Barnes–Hut gravity against pytreegrav: time and force error of one evaluation.
 
 For N ∈ {10^4, 10^5, 10^6} (``--quick`` skips 10^6), two clouds (a uniform ball and a Plummer
 sphere, both of unit mass) and θ ∈ {0.3, 0.5, 0.7, 1.0}, it reports per code:
@@ -18,7 +18,7 @@ interpolated in log(time)–log(error) along each of its two curves (extrapolate
 beyond its measured range) and the faster of the two is taken. pytreegrav is a benchmark-only
 dependency (``pip install pytreegrav``); without it only hsim's own figures are printed.
 
-    python scripts/bench_gravity.py --quick --json bench_gravity.json
+    python benchmarks/bench_gravity.py --quick --json bench_gravity.json
 """
 import argparse
 import json

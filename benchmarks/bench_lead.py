@@ -1,20 +1,27 @@
-"""Benchmark the anchor lead: refreshes and speed with and without it, dilute to dense gases.
+"""The anchor lead of the sphere engine: refreshes and speed with and without it, dilute to dense.
+
+An engine-internal micro-benchmark: it reads and sets the engine's internals
+(``Simulation.system.lead`` and ``.counters``), so it runs only against a matching hsim.
 
 A refresh anchors a particle ``a·skin`` ahead of itself along its velocity
 (``hsim.engine.events.anchor_point``), with ``a`` from ``hsim.engine.system.choose_lead``; with
 ``a = 0`` the anchor is the particle's position. For each point (elastic, periodic, N = 10^4,
-burn-in of 2 collisions per particle) two gases, one with each anchor, run in this process in
-alternating windows of 2 collisions per particle, so that this noisy machine's drift falls on
-both alike. It prints the refreshes per collision of each (exact counts), their rates, the
-ratio of the totals and the median ratio of the paired windows.
+``common.gas``, burn-in of 2N collisions) two gases, one with each anchor, run in this process
+in alternating windows of 2 collisions per particle, the order swapped every window, so that
+the machine's drift in load falls on both alike. It prints the refreshes per collision of each
+(exact counts), their rates, the ratio of the total CPU times and the median ratio of the
+paired windows.
 
-    python scripts/bench_lead.py
+    python benchmarks/bench_lead.py
 """
 import os
-import statistics
-import time
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before NumPy: idle BLAS threads bill CPU
+
+import statistics  # noqa: E402
+import time  # noqa: E402
+
+import common  # noqa: E402
 
 POINTS = [(2, 0.05), (2, 0.2), (2, 0.4), (2, 0.55), (2, 0.7),
           (3, 0.05), (3, 0.1), (3, 0.2), (3, 0.3), (3, 0.4), (3, 0.5)]
@@ -22,12 +29,9 @@ WINDOWS = 10
 
 
 def gas(dim, phi, n, lead):
+    """The burnt-in gas, with the lead (``lead``) or with anchors at the positions."""
     import hsim
-    sim = hsim.Simulation({
-        "dimension": dim, "box": {"kind": "periodic"},
-        "particles": {"generate": {"n": n, "packing_fraction": phi, "temperature": 1.0,
-                                   "seed": 1}, "radius": 0.5, "mass": 1.0},
-        "collisions": {"model": "elastic"}, "run": {"until": 1e9}})
+    sim = hsim.Simulation(common.gas(n, phi, dim))
     if not lead:
         sim.system.lead = 0.0  # before the first refresh: every anchor so far is a position
     sim.run(events=2 * n)

@@ -1,4 +1,8 @@
-"""What the fast engine's spatial order of rows buys (hsim.engine.order), in one process.
+"""What the sphere engine's spatial order of rows buys (hsim.engine.order), in one process.
+
+An engine-internal micro-benchmark: it switches sorting off through the module constants
+``hsim.engine.order.SORT_MIN`` and ``RESORT`` and reads the engine's counters, so it runs only
+against a matching hsim.
 
 Two comparisons of elastic hard spheres in a periodic cube, each pair of simulations run in
 alternating windows so that the machine's drift falls on both alike:
@@ -10,16 +14,19 @@ alternating windows so that the machine's drift falls on both alike:
   end (the default) and once never; the rates of the last third are compared, where the
   unsorted order has decayed most.
 
-    python scripts/bench_order.py --n 100000 --eta 0.4
+It prints the collisions per CPU-second of each and their ratio.
+
+    python benchmarks/bench_order.py --n 100000 --eta 0.4
 """
-import argparse
-import math
 import os
-import time
 
-import numpy as np
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before NumPy: idle BLAS threads bill CPU
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import argparse  # noqa: E402
+import math  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 
 def scene(n, eta, state=None, L=None):

@@ -1,4 +1,7 @@
-"""Benchmark the event queues: the indexed binary heap against the calendar queue (one run).
+"""The event queues: the indexed binary heap against the calendar queue, in one process.
+
+An engine-internal micro-benchmark of ``hsim.engine.queue`` and ``hsim.engine.calendar``
+(compiled kernels called directly), so it runs only against a matching hsim.
 
 The classic "hold" model of an event-driven run with one event per particle: each step takes
 the earliest event and gives that particle a new time (an exponential delay, mean 1), and does
@@ -6,7 +9,7 @@ the same for one other particle, as a collision re-predicts both partners. Both 
 the same random stream and must hand out the same ``(i, t)`` sequence; the script checks that,
 then prints nanoseconds per step and the ratio, measured in the same process.
 
-    python scripts/bench_queue.py [--steps-per-particle 20] [--n 10000 100000 1000000]
+    python benchmarks/bench_queue.py [--steps-per-particle 20] [--n 10000 100000 1000000]
 """
 import argparse
 import os

@@ -1,24 +1,33 @@
-"""Benchmark the skin rule: dilute to dense gases, the density-set skin against a fixed one.
+"""The skin rule of the sphere engine: the density-set skin against a fixed one, dilute to dense.
 
-``hsim.engine.system.choose_skin`` sets the refresh distance ``f·R`` from the packing fraction,
-``f = (10/φ)^{1/d}/2 − 1`` (at least 0.5), so that a particle lists about ten neighbours. Before,
-``f`` was 0.8 below φ = 0.3 and 0.5 above, whatever the density. For each point (elastic,
-periodic, N = 10^4, burn-in of 2 collisions per particle, then 10 timed) both rules run in this
-process one after the other, so their ratio comes from one moment of this noisy machine.
+An engine-internal micro-benchmark: it replaces ``hsim.engine.system.choose_skin`` and reads
+the engine's counters and neighbour lists, so it runs only against a matching hsim.
 
-    python scripts/bench_skin.py
+``choose_skin`` sets the refresh distance ``f·R`` from the packing fraction,
+``f = (10/φ)^{1/d}/2 − 1`` (at least 0.5), so that a particle lists about ten neighbours. The
+fixed rule it is compared with takes ``f = 0.8`` below φ = 0.3 and 0.5 above, whatever the
+density. For each point (elastic, periodic, N = 10^4, ``common.gas``, burn-in of 2N
+collisions, then 10 collisions per particle timed) both rules run in this process one after
+the other, so that their ratio comes from one moment of the machine's load. It prints, per
+rule, ``f``, the collisions per CPU-second, the refreshes per collision and the mean number of
+listed neighbours, and the ratio of the rates.
+
+    python benchmarks/bench_skin.py
 """
 import os
-import time
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before NumPy: idle BLAS threads bill CPU
+
+import time  # noqa: E402
+
+import common  # noqa: E402
 
 POINTS = [(2, 0.01), (2, 0.05), (2, 0.2), (2, 0.45), (2, 0.7),
           (3, 0.02), (3, 0.05), (3, 0.1), (3, 0.2), (3, 0.3)]
 
 
 def fixed_rule(rad, L, bc):
-    """The rule before: 0.8 radii below φ = 0.3, 0.5 above (and the same small-box cap)."""
+    """The fixed rule: 0.8 radii below φ = 0.3, 0.5 above (and the same small-box cap)."""
     import numpy as np
     from hsim.engine import system
     f = 0.8 if system.packing_fraction(rad, L) < 0.3 else 0.5
@@ -31,11 +40,7 @@ def rate(dim, phi, n=10_000, per_particle=10):
     """``(collisions per CPU-second, refreshes per collision, mean list length, f)``."""
     import hsim
     from hsim.engine.events import COLLISIONS, REFRESHES
-    sim = hsim.Simulation({
-        "dimension": dim, "box": {"kind": "periodic"},
-        "particles": {"generate": {"n": n, "packing_fraction": phi, "temperature": 1.0,
-                                   "seed": 1}, "radius": 0.5, "mass": 1.0},
-        "collisions": {"model": "elastic"}, "run": {"until": 1e9}})
+    sim = hsim.Simulation(common.gas(n, phi, dim))
     s = sim.system
     sim.run(events=2 * n)
     c0, r0 = int(s.counters[COLLISIONS]), int(s.counters[REFRESHES])

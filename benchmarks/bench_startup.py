@@ -1,14 +1,17 @@
 """Start-up of ``hsim``: seconds from ``import hsim`` to the first event, warm and cold numba cache.
 
-Each measurement is a fresh process; "cold" points numba at an empty cache directory, so it
-includes compiling every kernel the scene needs.
+Each measurement is a fresh process running ``hsim.Simulation.from_yaml(scene).run(events=1)``
+(public API) with ``OPENBLAS_NUM_THREADS=1``; "cold" points numba at an empty cache directory,
+so it includes compiling every kernel the scene needs, and "warm" is the best of three runs on
+the cache the cold run filled.
 
-    python scripts/bench_startup.py [configs/hard_sphere_gas_3d.yaml]
+    python benchmarks/bench_startup.py [configs/hard_sphere_gas_3d.yaml]
 """
 import os
 import subprocess
 import sys
 import tempfile
+from pathlib import Path
 
 PROBE = """
 import sys, time
@@ -23,6 +26,7 @@ print(time.perf_counter() - t0)
 def first_event_s(scene, cache_dir=None):
     """Seconds to the first event in a new process (``cache_dir``: numba cache to use)."""
     env = dict(os.environ)
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
     if cache_dir:
         env["NUMBA_CACHE_DIR"] = cache_dir
     out = subprocess.run([sys.executable, "-c", PROBE, scene], env=env, check=True,
@@ -31,7 +35,8 @@ def first_event_s(scene, cache_dir=None):
 
 
 def main():
-    scene = sys.argv[1] if len(sys.argv) > 1 else "configs/hard_sphere_gas_3d.yaml"
+    default = Path(__file__).resolve().parents[1] / "configs" / "hard_sphere_gas_3d.yaml"
+    scene = sys.argv[1] if len(sys.argv) > 1 else str(default)
     with tempfile.TemporaryDirectory() as cold:
         cold_s = first_event_s(scene, cold)
         warm_s = min(first_event_s(scene, cold) for _ in range(3))

@@ -1,4 +1,4 @@
-"""Error against run time for self-gravity: work–precision, hsim vs REBOUND (issue 6, item 5).
+"""Error against run time for self-gravity: a work–precision diagram of hsim and REBOUND.
 
 Scenes (all 3D, open boundaries, G = 1, total mass 1):
 
@@ -53,12 +53,12 @@ compared), a table, and, per cloud, hsim's cheapest run at or below each REBOUND
 error. The figure has one row per scene: max |energy error| and momentum error against wall
 time (``--clock cpu``: CPU time).
 
-    python scripts/error_vs_runtime.py --quick --json evr_quick.json \
+    python benchmarks/error_vs_runtime.py --quick --json evr_quick.json \
         --png docs/figures/error_vs_runtime.png
 
-``--quick``: N = 2000 only, a coarse grid: about 2.5 minutes on the shared 2-core machine with
-a warm numba cache and the pile cached, about 5 minutes with neither. The full run adds
-N = 10^4 and the whole θ × dt grid (about 35 minutes there).
+``--quick``: N = 2000 only, a coarse grid (a few minutes with a warm numba cache and the pile
+cached, twice that with neither). The full run adds N = 10^4 and the whole θ × dt grid (about
+ten times as long).
 """
 import argparse
 import json
@@ -67,6 +67,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
@@ -75,9 +76,9 @@ import numba  # noqa: E402
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
+import common  # noqa: E402
 import hsim  # noqa: E402
 from hsim import gravity  # noqa: E402
-from hsim.scene import build_particles, load_scene  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CLOUD_CONFIG = ROOT / "configs" / "cold_collapse.yaml"
@@ -113,69 +114,16 @@ QUICK = {
 
 # --- measurements shared by both codes ---------------------------------------------------
 
-@numba.njit(cache=True)
-def _count_overlaps(pos, rad, tol):
-    """``(pairs with r < (1 − tol)(R_i + R_j), max of 1 − r/(R_i + R_j))`` on a cell grid.
-
-    Cells are ``2 max(R)`` wide, so an overlapping pair sits in the same or adjacent cells;
-    particles are sorted by linear cell key and each looks up its 27 neighbour cells by binary
-    search. Coordinates beyond 2^20 cells per axis are clamped (monotone, so no pair is lost).
-    """
-    n = pos.shape[0]
-    w = 2.0 * rad.max()
-    lo = np.empty(3)
-    m = np.empty(3, np.int64)
-    for k in range(3):
-        lo[k] = pos[:, k].min()
-        m[k] = min(np.int64((pos[:, k].max() - lo[k]) / w) + 1, np.int64(1) << 20)
-    c = np.empty((n, 3), np.int64)
-    keys = np.empty(n, np.int64)
-    for i in range(n):
-        for k in range(3):
-            c[i, k] = min(np.int64((pos[i, k] - lo[k]) / w), m[k] - 1)
-        keys[i] = (c[i, 0] * m[1] + c[i, 1]) * m[2] + c[i, 2]
-    order = np.argsort(keys)
-    sk = keys[order]
-    count = 0
-    depth = 0.0
-    for a in range(n):
-        i = order[a]
-        for dx in range(-1, 2):
-            cx = c[i, 0] + dx
-            if cx < 0 or cx >= m[0]:
-                continue
-            for dy in range(-1, 2):
-                cy = c[i, 1] + dy
-                if cy < 0 or cy >= m[1]:
-                    continue
-                for dz in range(-1, 2):
-                    cz = c[i, 2] + dz
-                    if cz < 0 or cz >= m[2]:
-                        continue
-                    key = (cx * m[1] + cy) * m[2] + cz
-                    b = np.searchsorted(sk, key)
-                    while b < n and sk[b] == key:
-                        j = order[b]
-                        b += 1
-                        if j <= i:
-                            continue
-                        s = rad[i] + rad[j]
-                        d2 = 0.0
-                        for k in range(3):
-                            d2 += (pos[i, k] - pos[j, k]) ** 2
-                        if d2 < ((1.0 - tol) * s) ** 2:
-                            count += 1
-                            depth = max(depth, 1.0 - math.sqrt(d2) / s)
-    return count, depth
-
-
 def overlaps(pos, rad):
     """Overlapping pairs and the deepest overlap (fraction of the contact distance)."""
-    pos = np.ascontiguousarray(pos, dtype=np.float64)
-    if len(pos) < 2:
-        return 0, 0.0
-    n, d = _count_overlaps(pos, np.ascontiguousarray(rad, dtype=np.float64), OVERLAP_TOL)
-    return int(n), float(d)
+    return common.count_overlaps(pos, rad, tol=OVERLAP_TOL)
+
+
+def initial_state(scene):
+    """The initial positions, velocities, masses and radii of ``scene``, by particle id."""
+    st = hsim.Simulation(scene).state
+    return SimpleNamespace(**{k: np.array(st[k]) for k in ("position", "velocity", "mass",
+                                                           "radius")})
 
 
 def energy(pos, vel, mass, G):
@@ -333,7 +281,7 @@ def run_rebound(scene_name, n, t_ff, rc, collision, k, theta=0.5):
     """REBOUND on the same cloud: tree gravity, hardsphere collisions, leapfrog dt = t_ff/k."""
     import rebound
     sc, _, _ = cloud_scene(n)
-    p = build_particles(load_scene(sc))
+    p = initial_state(sc)
     G = sc["gravity"]["G"]
     e = sc["collisions"]["e"]
     if not np.all(p.mass == p.mass[0]):
@@ -383,7 +331,7 @@ def _rebound_arrays(sim):
 def force_errors(n, theta, with_rebound=True):
     """RMS relative tree force error at t = 0 of hsim and (if wanted and present) REBOUND."""
     sc, t_ff, rc = cloud_scene(n)
-    p = build_particles(load_scene(sc))
+    p = initial_state(sc)
     exact = gravity.accelerations(p.position, p.mass, method="direct")
     norm = np.linalg.norm(exact, axis=1)
 

@@ -1,6 +1,9 @@
-"""Where the compiled event loop spends its time (issue: compiled engine; a developer's tool).
+"""Where the compiled event loop spends its time: a sampling profile of the sphere engine.
 
-Elastic hard spheres in a periodic cube, as in ``bench_edmd.py``, sampled by ``perf record -e
+An engine-internal developer's tool: it reads the engine's counters and neighbour lists, so it
+runs only against a matching hsim.
+
+Elastic hard spheres in a periodic cube (``common.gas``, as in ``bench_edmd.py``), sampled by ``perf record -e
 cpu-clock`` while the loop runs. numba's compiled code has no symbols that perf can read, so
 this script compiles hsim's kernels afresh, into a temporary cache directory (numba keeps the
 object code only of what it compiled in this process), finds each compiled function's address
@@ -14,7 +17,7 @@ Needs Linux ``perf`` (sampling one's own process: ``kernel.perf_event_paranoid``
 and ``objdump``. Shares are fractions of one run's samples, so they hold on a noisy machine
 where absolute times do not.
 
-    python scripts/profile_loop.py --n 10000 --eta 0.5
+    python benchmarks/profile_loop.py --n 10000 --eta 0.5
 """
 import argparse
 import bisect
@@ -153,13 +156,13 @@ def profile(a, work):
     import numba
 
     import hsim
-    from bench_edmd import gas  # this script's directory is first on sys.path
+    from common import gas  # this script's directory is first on sys.path
     from hsim.engine.events import COLLISIONS, REFRESHES, STALE
 
     n = int(a.n)
     print("compiling hsim afresh (its kernels' object code is needed) ...", flush=True)
     sim = hsim.Simulation(gas(n, a.eta))
-    sim.run(events=2 * n)  # burn-in, as in bench_edmd
+    sim.run(events=2 * n)  # burn-in of 2N collisions, as in bench_edmd
     spans = compiled_functions(work)
     if not spans:
         sys.exit("profile_loop: found no compiled object code to map (this numba, "

@@ -1,9 +1,9 @@
-# Ballistic cluster–cluster aggregation in a gas (issue 7 item 3; REFERENCE.md §6): 4000 equal
-# monomers in a periodic box stick at first contact into rigid aggregates that spin torque-free
-# and keep aggregating. By t = 300 there are ~165 bodies, a mean size of ~24 monomers and a
-# largest cluster of ~270 (a few seconds of wall time). The box (side ≈ 81 monomer radii) holds
-# aggregates of bounding radius up to ≈ 20; beyond that the run stops with a clear error.
-# Run: hsim run configs/aggregation_gas.yaml, or scripts/aggregation_gas.py for the
+# Ballistic cluster–cluster aggregation in a gas (docs/theory.md §6): 4000 equal monomers in a
+# periodic box stick at first contact into rigid aggregates that spin torque-free and keep
+# aggregating. By t = 300 there are ~145 bodies, a mean size of ~28 monomers and a largest
+# cluster of ~220. The box (side ≈ 81 monomer radii) holds aggregates of bounding radius up to
+# ≈ 20; beyond that the run stops with a clear error.
+# Run: hsim run configs/aggregation_gas.yaml, or examples/aggregation_gas.py for the
 # cluster-size distribution over time.
 name: aggregation gas
 dimension: 3

@@ -1,4 +1,4 @@
-# A cold uniform cloud of 2000 spheres collapsing under self-gravity (issue: self-gravity).
+# A cold uniform cloud of 2000 spheres collapsing under self-gravity (docs/theory.md §7).
 # Filling factor 0.05, cloud radius 1.03, total mass 1, G = 1: free-fall time
 # t_ff = sqrt(3π/(32 G ρ)) = 1.15. Collisions are exact during each drift; e = 0.5, and the TC
 # rule (Luding & McNamara 1998) keeps the dense core from an inelastic collapse.

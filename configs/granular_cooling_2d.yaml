@@ -1,4 +1,4 @@
-# Freely cooling granular gas of 2000 disks (Haff's law, REFERENCE.md §5).
+# Freely cooling granular gas of 2000 disks (Haff's law, docs/theory.md §5).
 # At φ = 0.2, T = 1 the Enskog rate per disk is ω0 = 2√π n σ g(σ) √(T/m) ≈ 1.29, and Haff's
 # law (t0 = 2d / ((1 - e²) ω0) ≈ 16) gives ω0 t0 ln(1 + t/t0) ≈ 17 collisions per disk by t = 20.
 # The box side (≈ 88.6, derived from n, radius and φ) is about 4 clustering lengths

@@ -1,4 +1,4 @@
-# Equilibrium elastic hard-sphere fluid, 1000 spheres at η = 0.3 (REFERENCE.md §4):
+# Equilibrium elastic hard-sphere fluid, 1000 spheres at η = 0.3 (docs/theory.md §4):
 # check the Enskog collision rate and the Carnahan–Starling pressure.
 name: hard-sphere gas 3d
 dimension: 3

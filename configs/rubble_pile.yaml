@@ -1,5 +1,5 @@
-# About 1000 spheres settling under self-gravity into a bound rubble pile in contact (issue:
-# self-gravity). A cold ball at filling factor 0.3, e = 0.5, no merging;
+# About 1000 spheres settling under self-gravity into a bound rubble pile in contact
+# (docs/theory.md §7). A cold ball at filling factor 0.3, e = 0.5, no merging;
 # the resting contacts are regularised by the TC rule. The ball has radius 1.49, so its
 # free-fall time is t_ff = sqrt(3π/(32 G ρ)) = 2.03 with G = 1 and total mass 1.
 name: rubble pile

@@ -1,5 +1,6 @@
-# Three equal balls in 1D, the outer two converging on the middle one (REFERENCE.md §3).
+# Three equal balls in 1D, the outer two converging on the middle one (docs/theory.md §3).
 # With e = 0.5 > e_c = 7 - 4√3 ≈ 0.0718 there are finitely many collisions: no collapse.
+# examples/three_ball_collapse.py runs it across e and bisects e_c.
 name: three-ball collapse
 dimension: 1
 engine: fast

@@ -1,22 +1,25 @@
-"""Cluster growth in a sticking gas (issue 7 item 3): configs/aggregation_gas.yaml in the event
-engine itself, through the public API (``hsim.Simulation`` runs stick scenes on the body engine,
-:class:`hsim.aggregates.simulation.AggregateSimulation`).
+"""Cluster growth in a sticking gas: ballistic cluster–cluster aggregation in the event engine.
 
-Monomers in a periodic box stick at first contact into rigid aggregates that spin torque-free
-and go on aggregating (ballistic cluster–cluster aggregation in a gas). The script records the
-cluster-size distribution over time, prints the number of bodies, the mean size
-``S = N/N_bodies``, the weight-average size ``Σ s²/Σ s`` and the largest cluster, and fits the
-late-time growth exponent ``z`` of ``S ∝ t^z`` (least squares of ``ln S`` on ``ln t`` over
-``t ≥ t_end/4``).
+Reproduces the growth of rigid aggregates in a gas of sticking monomers
+(configs/aggregation_gas.yaml: 4000 monomers, φ = 0.004, periodic, ``collisions: stick``;
+rigid bodies as in Richardson 1995, docs/theory.md §6): the cluster-size distribution over
+time and the late-time growth exponent z of the mean size, S ∝ t^z. No theory line is drawn:
+the Smoluchowski constant kernel does not apply (the ballistic kernel ``K ∝ (R_i + R_j)² v_rel``
+grows with size) and the gas cools as every stick dissipates, so the measured exponent is
+reported as is.
 
-No theory line is drawn: the Smoluchowski constant kernel does not apply (the ballistic kernel
-``K ∝ (R_i + R_j)² v_rel`` grows with size) and the gas cools as every stick dissipates, so the
-measured exponent is reported as is.
+Run::
 
-Usage::
+    python examples/aggregation_gas.py --quick --json agg.json --png aggregation_gas.png
+    python examples/aggregation_gas.py --seeds 4 --json agg.json     # an ensemble of seeds
 
-    python scripts/aggregation_gas.py --quick [--json out.json]
-    python scripts/aggregation_gas.py --seeds 4 --json out.json     # an ensemble of seeds
+``--quick`` is one run of the config (seconds); the default averages ``--seeds`` runs. It
+prints, at 30 times, the number of bodies, the mean size ``S = N/N_bodies``, the weight-average
+size ``Σ s²/Σ s`` and the largest cluster; the size distribution in bins of powers of two at six
+times; the growth exponent (headline: ``z = 1.3``, least squares of ``ln S`` on ``ln t`` over
+``t ≥ t_end/4``); and the worst conservation errors (momentum, angular momentum, energy,
+overlap). ``--json`` writes every number; ``--png`` (default aggregation_gas.png) writes S and
+S_w against t with the fitted power law, and the size distribution at the end.
 """
 import argparse
 import json
@@ -27,7 +30,6 @@ from pathlib import Path
 import numpy as np
 
 import hsim
-from hsim.scene import load_scene
 
 CONFIG = Path(__file__).resolve().parent.parent / "configs" / "aggregation_gas.yaml"
 N_SAMPLES = 30
@@ -38,7 +40,7 @@ def run_one(config, seed, until):
     over = [f"particles.generate.seed={seed}"]
     if until is not None:
         over.append(f"run.until={until}")
-    scene = load_scene(config, over)
+    scene = hsim.load_scene(config, over)
     t_end = scene.run.until
     sim = hsim.Simulation(scene, observe_every=t_end / N_SAMPLES)
     t0 = time.perf_counter()
@@ -46,7 +48,7 @@ def run_one(config, seed, until):
     wall = time.perf_counter() - t0
     s = sim.summary()
     return {"seed": seed, "history": sim.cluster_size_distribution(), "wall_s": wall,
-            "n_monomers": sim.n, "box": sim.a["box"][:sim.dim].tolist(),
+            "n_monomers": s["n_particles"], "box": list(scene.box.size),
             "conservation": {k: s[k] for k in ("momentum_drift", "angular_momentum_error",
                                                "energy_error", "max_overlap")},
             "merges": s["merges"], "energy_dissipated": s["energy_dissipated"],
@@ -79,8 +81,9 @@ def main(argv=None):
     ap.add_argument("--config", default=str(CONFIG))
     ap.add_argument("--until", type=float, default=None, help="override run.until")
     ap.add_argument("--json", default=None, help="write the results here")
+    ap.add_argument("--png", default="aggregation_gas.png", help="the figure ('' for none)")
     args = ap.parse_args(argv)
-    base = load_scene(args.config).particles.generate.seed
+    base = hsim.load_scene(args.config).particles.generate.seed
     seeds = [base] if args.quick else [base + k for k in range(args.seeds)]
     runs = [run_one(args.config, s, args.until) for s in seeds]
     times = [h["time"] for h in runs[0]["history"]]
@@ -121,6 +124,37 @@ def main(argv=None):
                "conservation": worst, "wall_s": [r["wall_s"] for r in runs]}
         Path(args.json).write_text(json.dumps(out, indent=1))
         print(f"# wrote {args.json}")
+    if args.png:
+        plot(args.png, times, mean.mean(axis=0), wmean.mean(axis=0), z, span,
+             runs[0]["history"][-1]["sizes"])
+
+
+def plot(png, times, mean, wmean, z, span, sizes):
+    """S and S_w against t (log-log) with the fitted power law; the final size distribution."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    t = np.asarray(times)
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    a = ax[0]
+    a.loglog(t[1:], mean[1:], "o", ms=4, label="mean size S = N/N_bodies")
+    a.loglog(t[1:], wmean[1:], "s", ms=4, label="weight-mean size Σs²/Σs")
+    sel = (t >= span[0]) & (t <= span[1])
+    a.loglog(t[sel], mean[sel][-1] * (t[sel] / t[sel][-1]) ** z, "k-", lw=1,
+             label=f"fit S ∝ t^{z:.2f}")
+    a.set_xlabel("t")
+    a.set_ylabel("cluster size (monomers)")
+    a.set_title("cluster growth")
+    a.legend(fontsize=8)
+    a = ax[1]
+    s = np.array(sorted(sizes))
+    a.loglog(s, [sizes[k] for k in s], "o", ms=4)
+    a.set_xlabel("cluster size s")
+    a.set_ylabel("number of clusters")
+    a.set_title(f"size distribution at t = {t[-1]:g}")
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    print(f"# wrote {png}")
 
 
 if __name__ == "__main__":

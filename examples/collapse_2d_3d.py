@@ -1,23 +1,37 @@
 """Inelastic collapse in 2D and 3D: the nearly collinear three-body collapse, and a cooling gas.
 
-1. **Three bodies** (Zhou & Kadanoff 1996). The three-ball line of configs/three_ball_collapse.yaml
+Reproduces Zhou & Kadanoff (1996), Phys. Rev. E 54, 623: the collinear three-body collapse
+survives transverse perturbations only for e < 9 − 4√5 = 0.0557, survives small enough ones for
+9 − 4√5 < e < 7 − 4√3 = 0.0718, and does not exist above 7 − 4√3; and McNamara & Young (1994,
+1996): a freely cooling 2D gas collapses along nearly straight chains, which the TC rule of
+Luding & McNamara (1998) removes, leaving Haff's law (docs/theory.md §3, §5).
+
+Run::
+
+    python examples/collapse_2d_3d.py --quick --json collapse_2d_3d.json --png collapse_2d_3d.png
+
+``--quick`` (3 three-body starts per cell, e = 0.5 and 0.7 for the gas; a few minutes on two
+cores) or the default (6 starts, e = 0.5…0.8). ``--workers`` sets the sweep's processes. It
+prints, per detector, the collapsed/started three-body runs in a table of e against dimension
+and ε (headline: all starts collapse below 9 − 4√5, none above 7 − 4√3), then per cooling gas
+the collapse time, collisions per particle, cluster size and aspect ratio, and the runs with
+and without TC. ``--json`` writes every number; ``--png`` (default collapse_2d_3d.png) writes
+the fraction of collapsing starts against e, and E(t)/E(0) with and without TC against Haff.
+
+1. **Three bodies.** The three-ball line of configs/three_ball_collapse.yaml
    (x = 0, 2, 4.3; v = 0.9, −0.1, −0.8) is perturbed off the line: every transverse position
    and velocity component gets ε·N(0, 1) (numpy seed = draw number), then the mean velocity is
-   removed. The collinear collapse survives such perturbations for e < 9 − 4√5 = 0.0557, is
-   unstable for 9 − 4√5 < e < 7 − 4√3 (it survives only small enough ε) and does not exist
-   above 7 − 4√3 = 0.0718. Each (e, dimension, ε, draw) is one run of an ``hsim.sweep`` grid,
-   with two detectors: the scene default (window 1e-9 σ/v_rms, burst 10) and a tuned one
-   (window 1e-6, burst 4) that fires while the gaps are still ~1e-12, far above round-off.
+   removed. Each (e, dimension, ε, draw) is one run of an ``hsim.sweep`` grid, with two
+   detectors: the scene default (window 1e-9 σ/v_rms, burst 10) and a tuned one (window 1e-6,
+   burst 4) that fires while the gaps are still ~1e-12, far above round-off.
 2. **Freely cooling gas**: N = 10^4 disks (R = 1/2), φ = 0.25, periodic, T = 1, e = 0.5…0.8,
    default detection, run until it reports a collapse: the collisions per particle by then,
    the particles in the collapsing cluster (``report["particles"]``) and its shape, the aspect
    ratio sqrt(I_max/I_min) of the gyration tensor of their (minimum-image) positions. The same
-   gases (the same seed, derived from e alone: ``seed.by: [collisions.e]``) are run again through a sweep with
-   ``collapse: {action: tc, tc: 1e-5}`` (Luding & McNamara 1998) to twice the collapse time,
+   gases (the same seed, derived from e alone: ``seed.by: [collisions.e]``) are run again
+   through a sweep with ``collapse: {action: tc, tc: 1e-5}`` to twice the collapse time,
    writing the kinetic energy, so that the energy decay with and without TC can be plotted
-   against Haff's law T = T0/(1 + t/t0)², 1/t0 = (1 − e²) ω0/(2d) (REFERENCE.md §5).
-
-    python scripts/collapse_2d_3d.py --quick --json collapse_2d_3d.json --png collapse_2d_3d.png
+   against Haff's law T = T0/(1 + t/t0)², 1/t0 = (1 − e²) ω0/(2d).
 """
 import argparse
 import itertools
@@ -32,6 +46,7 @@ from pathlib import Path
 import numpy as np
 
 import hsim
+from hsim import theory
 from hsim.io.h5md import read_observable
 from hsim.sweep import derive_seed, run_sweep
 
@@ -113,12 +128,13 @@ def gas_until_collapse(e, seed):
         return row
     ids = np.array(r["particles"])
     x = sim.state["position"][ids]
-    aspect, length, width = cluster_shape(x, sim.system.L)
+    box = np.asarray(sim.scene.box.size, float)
+    aspect, length, width = cluster_shape(x, box)
     burst = set(ids.tolist())
     log = sim.collision_log
     tail = [c for c in log if c[0] in burst or c[1] in burst][-r["collisions_in_burst"]:]
     zero = sum(1 for a, b in itertools.pairwise(tail) if b[2] == a[2])
-    ulp = float(np.spacing(sim.system.L.max()))
+    ulp = float(np.spacing(box.max()))
     row.update({"cluster_size": len(ids), "aspect_ratio": aspect, "cluster_length": length,
                 "cluster_width": width, "trigger": r["trigger"],
                 "collisions_in_burst": r["collisions_in_burst"], "last_gap": r["last_gap"],
@@ -130,11 +146,9 @@ def gas_until_collapse(e, seed):
 
 
 def haff(t, e):
-    """Haff's law with the Enskog rate of disks at φ (REFERENCE.md §4–5)."""
-    n = PHI / (math.pi / 4)
-    g = (1 - 7 * PHI / 16) / (1 - PHI) ** 2
-    w0 = 2 * math.sqrt(math.pi) * n * g
-    t0 = 2 * 2 / ((1 - e * e) * w0)
+    """Haff's law T/T0 = 1/(1 + t/t0)², 1/t0 = (1 − e²) ω0/(2d), with the Enskog rate ω0 of
+    disks at φ and T0 = 1 (docs/theory.md §4–5)."""
+    t0 = 2 * 2 / ((1 - e * e) * theory.enskog_rate(PHI, 2))
     return 1.0 / (1 + t / t0) ** 2
 
 

@@ -1,6 +1,23 @@
-"""N balls in 1D: the critical restitution of inelastic collapse rises with N (REFERENCE.md §3).
+"""N balls in 1D: the critical restitution of inelastic collapse rises with N (docs/theory.md §3).
 
-Equal balls, R = 1/2, m = 1, on an open line or against a wall. Two documented starts:
+Reproduces McNamara & Young (1992), Phys. Fluids A 4, 496: the critical restitution e_c(N)
+below which N balls collapse rises with N; the symmetric four-ball line and its mirror image,
+two balls on a wall, have e_c = 3 − 2√2 = 0.171573 exactly; for e → 1 the number of balls
+needed grows like −ln(1 − e)/(1 − e) (their estimate ln(4/(1 − e))/(1 − e) gives 88 at
+e = 0.95). The three-ball line (N = 3) checks against 7 − 4√3.
+
+Run::
+
+    python examples/collapse_n_balls.py --quick --json n_balls.json --png n_balls.png
+
+``--quick`` (a scan step of 0.05 and 12 bisection steps; a few minutes) or the default (step
+0.02, 20 steps). It prints a table of e_c for N = 1…12 in three starts (line, wall, elastic
+wall), the errors of the three-ball and four-ball values against 7 − 4√3 and 3 − 2√2
+(headline: ``symmetric four balls: e_c = 0.1715…``), whether e_c rises with N, and the ratio
+N_c/[−ln(1 − e_c)/(1 − e_c)]. ``--json`` writes every number; ``--png`` (default
+collapse_n_balls.png) writes e_c against N and N_c against the large-N scale.
+
+Equal balls, R = 1/2, m = 1, on an open line or against a wall. Two starts:
 
 - **line** ("the free line converging on a middle ball"): ball m = N // 2 at rest at x = 0;
   the m balls to its left at x = −3j (j = 1…m) move right at speed N − 1 − m, the N − 1 − m
@@ -15,18 +32,13 @@ Equal balls, R = 1/2, m = 1, on an open line or against a wall. Two documented s
   a wall. ``wall e_w=1`` is the same start with an elastic wall, which mirrors to a 2N-ball line
   whose middle pair collides elastically (a different, less dissipative problem).
 
-A run is a collapse when the detector fires
-(``window: 0, speed_floor: 0, gap_floor: 0, burst: 1000``: 1000 collisions of one ball in a row at exactly zero interval), or when the run ends with two balls
-(or a ball and the wall) in contact and not separating: the speeds underflowed to zero, or the
-velocity differences went below the round-off of the velocities (a stalled clump). Otherwise
-the balls separate after finitely many collisions. For each N a scan in e finds the last
-collapsing value (and checks that collapse holds at every e below it), then bisection refines it.
-
-The symmetric four-ball line (x = ∓1.5, ∓4.5; v = ±1 inwards) and its mirror, two balls on a
-wall, have e_c = 3 − 2√2 exactly. McNamara & Young (1992): for e → 1 the number of balls needed
-grows like −ln(1 − e)/(1 − e) (their estimate ln(4/(1 − e))/(1 − e) gives 88 at e = 0.95).
-
-    python scripts/collapse_n_balls.py --quick --json n_balls.json --png n_balls.png
+A run is a collapse when the detector fires (``window: 0, speed_floor: 0, gap_floor: 0,
+burst: 1000``: 1000 collisions of one ball in a row at exactly zero interval), or when the run
+ends with two balls (or a ball and the wall) in contact and not separating: the speeds
+underflowed to zero, or the velocity differences went below the round-off of the velocities (a
+stalled clump). Otherwise the balls separate after finitely many collisions. For each N a scan
+in e finds the last collapsing value (and checks that collapse holds at every e below it), then
+bisection refines it.
 """
 import argparse
 import itertools

@@ -1,9 +1,27 @@
-"""Three balls in 1D: the critical restitution 7 − 4√3 of inelastic collapse (REFERENCE.md §3).
+"""Three balls in 1D: the critical restitution 7 − 4√3 of inelastic collapse (docs/theory.md §3).
+
+Reproduces McNamara & Young (1992), Phys. Fluids A 4, 496 (also Constantin, Grossman & Mungan
+1995): three equal balls, the outer two converging on the middle one, collide infinitely often
+in finite time if and only if e < e_c = 7 − 4√3 = 0.0717967697…; just above e_c the number of
+collisions is finite but diverges like (e − e_c)^(−1/2).
+
+Run::
+
+    python examples/three_ball_collapse.py --quick --json three_ball.json --png three_ball.png
+
+``--quick`` (about half a minute): 5 counts, 24 bisection steps, 3 collapse times; without it
+12 counts, 30 steps, 8 collapse times. It prints the collision counts against the exact ones,
+the bisected e_c and its error (headline: ``bisection ... e_c = 0.07179… error +x``, target
+|error| < 1e-4), the collapse times against the exact geometric sum, and where the run enters
+the regime of zero intervals; it exits non-zero if the target is missed. ``--json`` writes
+every number; ``--png`` (default three_ball_collapse.png) writes a four-panel figure: the
+count against e − e_c with 2π/θ, the bisection, the intervals per collision, and the collapse
+time's relative error.
 
 The scene is configs/three_ball_collapse.yaml (x = 0, 2, 4.3; v = 0.9, −0.1, −0.8; R = 1/2,
 m = 1; total momentum 0): the outer balls converge on the middle one and the collisions
 alternate (01)(12)(01)... One (01)+(12) cycle maps the closing speeds w = (v0 − v1, v1 − v2) to
-M w, tr M = (1 − 6e + e²)/4, det M = e² (McNamara & Young 1992).
+M w, tr M = (1 − 6e + e²)/4, det M = e².
 
 - **Counts.** For e > e_c the eigenvalues are e·exp(±iθ), cos θ = tr M/(2e), and w turns by θ
   per cycle until a closing speed changes sign: about 2π/θ collisions, diverging like
@@ -25,8 +43,6 @@ M w, tr M = (1 − 6e + e²)/4, det M = e² (McNamara & Young 1992).
   reach 1e-308 after ~270 cycles (~540 collisions), so finite counts up to ~526 (burst 500 plus
   ~26 collisions before dt = 0) are resolved and the bisection lands where 2π/θ ≈ 526, i.e.
   e − e_c ≈ 3e-6 above the exact value. Fitting N⁻² (∝ θ² ∝ e − e_c) against e removes that bias.
-
-    python scripts/collapse_three_ball.py --quick --json three_ball.json --png three_ball.png
 """
 import argparse
 import itertools
@@ -178,9 +194,9 @@ def precision_profile(e):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--quick", action="store_true", help="fewer points (well under a minute)")
+    p.add_argument("--quick", action="store_true", help="fewer points (about half a minute)")
     p.add_argument("--json", metavar="PATH", help="write the numbers here")
-    p.add_argument("--png", metavar="PATH", default="collapse_three_ball.png")
+    p.add_argument("--png", metavar="PATH", default="three_ball_collapse.png")
     args = p.parse_args(argv)
     t_start = time.perf_counter()
 
