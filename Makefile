@@ -24,7 +24,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q -x -p no:cacheprovider -n 2 --dist loadfile --durations=15
 
 bench: $(STAMP)
-	$(BIN)/python scripts/bench_edmd.py --quick
+	$(BIN)/python benchmarks/bench_edmd.py --quick
 
 clean:
 	rm -rf $(VENV) out.h5 summary.json energy.png

@@ -13,7 +13,7 @@ Run::
 ``--quick`` (3 three-body starts per cell, e = 0.5 and 0.7 for the gas; a few minutes on two
 cores) or the default (6 starts, e = 0.5…0.8). ``--workers`` sets the sweep's processes. It
 prints, per detector, the collapsed/started three-body runs in a table of e against dimension
-and ε (headline: all starts collapse below 9 − 4√5, none above 7 − 4√3), then per cooling gas
+and ε (headline: every start collapses below 9 − 4√5, none above 7 − 4√3), then per cooling gas
 the collapse time, collisions per particle, cluster size and aspect ratio, and the runs with
 and without TC. ``--json`` writes every number; ``--png`` (default collapse_2d_3d.png) writes
 the fraction of collapsing starts against e, and E(t)/E(0) with and without TC against Haff.

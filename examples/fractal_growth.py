@@ -1,19 +1,19 @@
 """Fractal dimension of ballistic aggregates: BPCA and BCCA in 3D and 2D (docs/theory.md §6).
 
-Reproduces the mass–radius relation ``N = k0 (R_g/a)^D`` of ballistic aggregates: cluster–
-cluster aggregation (BCCA) gives ``D ≈ 1.9`` in 3D (Meakin 1984; Arakawa et al. 2019), particle–
-cluster aggregation (BPCA) gives ``D = 2`` in 2D and rises toward ``D = 3`` in 3D as N grows.
+Reproduces the mass–radius relation ``N = k0 (R_g/a)^D`` of ballistic aggregates:
+cluster–cluster aggregation (BCCA) gives ``D ≈ 1.9`` in 3D (Meakin 1984; Arakawa et al. 2019),
+particle–cluster aggregation (BPCA) ``D = 2`` in 2D and a D rising toward 3 in 3D as N grows.
 
 Run::
 
     python examples/fractal_growth.py --quick --json fractal.json --png fractal_growth.png
 
 ``--quick``: ``N ≤ 2^12`` with 16 aggregates per case (so 16 at the largest size and, for BCCA,
-``16 · 2^12/N`` at smaller sizes; about a minute); the default: ``N ≤ 2^15`` with 32 aggregates
+``16 · 2^12/N`` at smaller sizes; under a minute); the default: ``N ≤ 2^15`` with 32 aggregates
 per case. It prints, per case, D and k0 with bootstrap errors and whether the target holds
-(headline: ``bcca_3d D = 1.90 ± 0.01``; targets BCCA 3D ``1.9 ± 0.1``, BPCA 2D ``2.0 ± 0.1``),
-then the local slopes over windows of three sizes, so the approach of BPCA 3D to ``D = 3`` is
-visible. ``--json`` writes every number; ``--png`` (default fractal_growth.png) writes N against
+(headline: BCCA 3D ``D = 1.909 ± 0.015`` with ``--quick``; targets BCCA 3D ``1.9 ± 0.1``, BPCA
+2D ``2.0 ± 0.1``), then the local slopes over windows of three sizes, so that the approach of
+BPCA 3D to ``D = 3`` is visible. ``--json`` writes every number; ``--png`` (default fractal_growth.png) writes N against
 R_g/a with the fits in 3D and in 2D, and the local slopes.
 
 For each of BCCA/BPCA × 3D/2D it grows an ensemble of aggregates of ``N = 2^k`` monomers of
@@ -34,7 +34,7 @@ TARGETS = {"bcca_3d": (1.9, 0.1), "bpca_2d": (2.0, 0.1)}
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="N ≤ 2^12, 16 per case (about a minute)")
+    ap.add_argument("--quick", action="store_true", help="N ≤ 2^12, 16 per case (under a minute)")
     ap.add_argument("--n-max", type=int, help="largest N (a power of two ≥ 64)")
     ap.add_argument("--ensemble", type=int, help="aggregates per case (≥ 16)")
     ap.add_argument("--fit-min", type=int, default=32, help="smallest N in the fit (default 32)")
