@@ -93,6 +93,7 @@ def point(n, eta, per_particle):
         "z": 1 + (virial[1] - virial[0]) / (3 * t_obs * n * temp),
         "overlaps": overlaps, "max_overlap": after["max_overlap"], "setup_s": setup_s,
         "refresh_per_collision": after["refreshes"] / max(after["collisions"], 1),
+        "hsim": os.path.dirname(hsim.__file__),
     }
 
 

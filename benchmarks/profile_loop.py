@@ -3,15 +3,15 @@
 An engine-internal developer's tool: it reads the engine's counters and neighbour lists, so it
 runs only against a matching hsim.
 
-Elastic hard spheres in a periodic cube (``common.gas``, as in ``bench_edmd.py``), sampled by ``perf record -e
-cpu-clock`` while the loop runs. numba's compiled code has no symbols that perf can read, so
-this script compiles hsim's kernels afresh, into a temporary cache directory (numba keeps the
-object code only of what it compiled in this process), finds each compiled function's address
-and extent from its object code's symbol table, and attributes every sampled instruction
+Elastic hard spheres in a periodic cube (``common.gas``, as in ``bench_edmd.py``), sampled by
+``perf record -e cpu-clock`` while the loop runs. numba's compiled code has no symbols that perf
+can read, so this script compiles hsim's kernels afresh, into a temporary cache directory (numba
+keeps the object code only of what it compiled in this process), finds each compiled function's
+address and extent from its object code's symbol table, and attributes every sampled instruction
 address to a function. It prints each function's share of the samples, and ``--annotate DIR``
-writes each sampled function's disassembly with its samples per instruction. (numba's debug
-line tables, ``NUMBA_DEBUGINFO=1``, would name source lines, but they change what LLVM inlines
-and misplace much of the inlined code, so the shares here are of the code that runs.)
+writes each sampled function's disassembly with its samples per instruction. (numba's debug line
+tables, ``NUMBA_DEBUGINFO=1``, would name source lines, but they change what LLVM inlines and
+misplace much of the inlined code, so the shares here are of the code that runs.)
 
 Needs Linux ``perf`` (sampling one's own process: ``kernel.perf_event_paranoid`` ≤ 2), ``nm``
 and ``objdump``. Shares are fractions of one run's samples, so they hold on a noisy machine

@@ -12,10 +12,10 @@ Run::
 
 ``--quick`` (a scan step of 0.05 and 12 bisection steps; about a minute) or the default (step
 0.02, 20 steps). It prints a table of e_c for N = 1…12 in three starts (line, wall, elastic
-wall), the errors of the three-ball and four-ball values against 7 − 4√3 and 3 − 2√2
-(headline: two balls on a wall at e_c = 0.171576 with ``--quick``, 3e-6 above 3 − 2√2),
-whether e_c rises with N, and the ratio N_c/[−ln(1 − e_c)/(1 − e_c)]. ``--json`` writes every number; ``--png`` (default
-collapse_n_balls.png) writes e_c against N and N_c against the large-N scale.
+wall), the errors of the three-ball and four-ball values against 7 − 4√3 and 3 − 2√2 (headline:
+two balls on a wall at e_c = 0.171576 with ``--quick``, 3e-6 above 3 − 2√2), whether e_c rises
+with N, and the ratio N_c/[−ln(1 − e_c)/(1 − e_c)]. ``--json`` writes every number; ``--png``
+(default collapse_n_balls.png) writes e_c against N and N_c against the large-N scale.
 
 Equal balls, R = 1/2, m = 1, on an open line or against a wall. Two starts:
 

@@ -13,8 +13,8 @@ Run::
 per case. It prints, per case, D and k0 with bootstrap errors and whether the target holds
 (headline: BCCA 3D ``D = 1.909 ± 0.015`` with ``--quick``; targets BCCA 3D ``1.9 ± 0.1``, BPCA
 2D ``2.0 ± 0.1``), then the local slopes over windows of three sizes, so that the approach of
-BPCA 3D to ``D = 3`` is visible. ``--json`` writes every number; ``--png`` (default fractal_growth.png) writes N against
-R_g/a with the fits in 3D and in 2D, and the local slopes.
+BPCA 3D to ``D = 3`` is visible. ``--json`` writes every number; ``--png`` (default
+fractal_growth.png) writes N against R_g/a with the fits in 3D and in 2D, and the local slopes.
 
 For each of BCCA/BPCA × 3D/2D it grows an ensemble of aggregates of ``N = 2^k`` monomers of
 radius ``a = 1`` through the public API (:func:`hsim.aggregates.growth_ensemble`), fits
@@ -41,7 +41,8 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=2024)
     ap.add_argument("--json", metavar="PATH", help="write the results as JSON")
     ap.add_argument("--png", "--plot", dest="plot", metavar="PATH",
-                    default="fractal_growth.png", help="PNG of the fits (default fractal_growth.png; '' for none)")
+                    default="fractal_growth.png",
+                    help="PNG of the fits (default fractal_growth.png; '' for none)")
     args = ap.parse_args(argv)
     n_max = args.n_max or (1 << 12 if args.quick else 1 << 15)
     ensemble = args.ensemble or (16 if args.quick else 32)

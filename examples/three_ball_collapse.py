@@ -9,12 +9,12 @@ Run::
 
     python examples/three_ball_collapse.py --quick --json three_ball.json --png three_ball.png
 
-``--quick`` (about half a minute): 5 counts, 24 bisection steps, 3 collapse times; without it
-12 counts, 30 steps, 8 collapse times. It prints the collision counts against the exact ones,
-the bisected e_c and its error (headline: e_c = 0.0717997 with ``--quick``, 3.0e-6 above
-7 − 4√3; target |error| < 1e-4), the collapse times against the exact geometric sum, and where the run enters
-the regime of zero intervals; it exits non-zero if the target is missed. ``--json`` writes
-every number; ``--png`` (default three_ball_collapse.png) writes a four-panel figure: the
+``--quick`` (about half a minute): 5 counts, 24 bisection steps, 3 collapse times; without it 12
+counts, 30 steps, 8 collapse times. It prints the collision counts against the exact ones, the
+bisected e_c and its error (headline: e_c = 0.0717997 with ``--quick``, 3.0e-6 above 7 − 4√3;
+target |error| < 1e-4), the collapse times against the exact geometric sum, and where the run
+enters the regime of zero intervals; it exits non-zero if the target is missed. ``--json``
+writes every number; ``--png`` (default three_ball_collapse.png) writes a four-panel figure: the
 count against e − e_c with 2π/θ, the bisection, the intervals per collision, and the collapse
 time's relative error.
 
