@@ -9,7 +9,7 @@ point it prints:
 
 - ``coll/cpu-s``: collisions per CPU-second of the timed run, which ends in a sync (as every
   ``Simulation.run`` does);
-- ``RSS MB``: the process's peak resident set size;
+- ``RSS MB``: the process's peak resident set size, read before the overlap count;
 - ``rate/Enskog``: the measured collision rate ``ω = 2C/(N t)`` over Enskog's with the
   Carnahan–Starling contact value (:func:`hsim.theory.enskog_rate`, docs/theory.md §4);
 - ``(Z-1)/ident``: ``Z`` from the collision virial over the timed run against the identity
@@ -81,6 +81,7 @@ def point(n, eta, per_particle):
     # the summary's Z is over the run from t = 0: Z − 1 = W/(d t N T), W the collision virial
     virial = [3 * s["time"] * n * s["temperature"] * (s["compressibility"] - 1)
               for s in (before, after)]
+    rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # before the count's arrays
     st = sim.state
     overlaps, _ = common.count_overlaps(st["position"], st["radius"], sim.scene.box.size)
     return {
@@ -88,7 +89,7 @@ def point(n, eta, per_particle):
         "temperature": temp, "cpu_s": cpu,
         "collisions_per_cpu_s": coll / cpu,
         "sync_ms": 1e3 * sync_s, "loop_collisions_per_cpu_s": coll / max(cpu - sync_s, 1e-9),
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "peak_rss_mb": rss_mb,
         "collision_rate": 2 * coll / (n * t_obs),
         "z": 1 + (virial[1] - virial[0]) / (3 * t_obs * n * temp),
         "overlaps": overlaps, "max_overlap": after["max_overlap"], "setup_s": setup_s,

@@ -14,7 +14,7 @@ tables, ``NUMBA_DEBUGINFO=1``, would name source lines, but they change what LLV
 misplace much of the inlined code, so the shares here are of the code that runs.)
 
 Needs Linux ``perf`` (sampling one's own process: ``kernel.perf_event_paranoid`` ≤ 2), ``nm``
-and ``objdump``. Shares are fractions of one run's samples, so they hold on a noisy machine
+and ``objdump``. Shares are fractions of one run's samples, so they hold on a loaded machine
 where absolute times do not.
 
     python benchmarks/profile_loop.py --n 10000 --eta 0.5
