@@ -13,15 +13,20 @@ Run::
     python examples/aggregation_gas.py --quick --json agg.json --png aggregation_gas.png
     python examples/aggregation_gas.py --seeds 4 --json agg.json     # an ensemble of seeds
 
-``--quick`` is one run of the config (seconds); the default averages ``--seeds`` runs. It
-prints, at 30 times, the number of bodies, the mean size ``S = N/N_bodies``, the weight-average
-size ``Σ s²/Σ s`` and the largest cluster; the size distribution in bins of powers of two at six
-times; the growth exponent (headline: ``z = 1.41`` with ``--quick``, least squares of ``ln S``
-on ``ln t`` over ``t ≥ t_end/4``); and the worst conservation errors (momentum, angular
-momentum, energy, overlap). ``--json`` writes every number; ``--png`` (default
-aggregation_gas.png) writes S and S_w against t with the fitted power law, and the size
-distribution at the end. """ import argparse import json import math import time from pathlib
-import Path
+``--quick`` is one run of the config (under a minute); the default averages ``--seeds`` runs.
+It prints, at 30 times, the number of bodies, the mean size ``S = N/N_bodies``, the
+weight-average size ``Σ s²/Σ s`` and the largest cluster; the size distribution in bins of
+powers of two at six times; the growth exponent (headline: ``z = 1.41`` with ``--quick``,
+least squares of ``ln S`` on ``ln t`` over ``t ≥ t_end/4``); and the worst conservation errors
+(momentum, angular momentum, energy, overlap). ``--json`` writes every number; ``--png``
+(default aggregation_gas.png) writes S and S_w against t with the fitted power law, and the
+size distribution at the end.
+"""
+import argparse
+import json
+import math
+import time
+from pathlib import Path
 
 import numpy as np
 
