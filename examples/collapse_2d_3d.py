@@ -10,13 +10,13 @@ Run::
 
     python examples/collapse_2d_3d.py --quick --json collapse_2d_3d.json --png collapse_2d_3d.png
 
-``--quick`` (3 three-body starts per cell, e = 0.5 and 0.7 for the gas; a few minutes on two
-cores) or the default (6 starts, e = 0.5…0.8). ``--workers`` sets the sweep's processes. It
-prints, per detector, the collapsed/started three-body runs in a table of e against dimension
-and ε (headline: every start collapses below 9 − 4√5, none above 7 − 4√3), then per cooling gas
-the collapse time, collisions per particle, cluster size and aspect ratio, and the runs with
-and without TC. ``--json`` writes every number; ``--png`` (default collapse_2d_3d.png) writes
-the fraction of collapsing starts against e, and E(t)/E(0) with and without TC against Haff.
+``--quick`` (3 three-body starts per cell, e = 0.5 and 0.7 for the gas; under a minute) or the
+default (6 starts, e = 0.5…0.8). ``--workers`` sets the sweep's processes. It prints, per
+detector, the collapsed/started three-body runs in a table of e against dimension and ε
+(headline: every start collapses below 9 − 4√5, none above 7 − 4√3), then per cooling gas the
+collapse time, collisions per particle, cluster size and aspect ratio, and the runs with and
+without TC. ``--json`` writes every number; ``--png`` (default collapse_2d_3d.png) writes the
+fraction of collapsing starts against e, and E(t)/E(0) with and without TC against Haff.
 
 1. **Three bodies.** The three-ball line of configs/three_ball_collapse.yaml
    (x = 0, 2, 4.3; v = 0.9, −0.1, −0.8) is perturbed off the line: every transverse position

@@ -10,7 +10,7 @@ Run::
 
     python examples/collapse_n_balls.py --quick --json n_balls.json --png n_balls.png
 
-``--quick`` (a scan step of 0.05 and 12 bisection steps; about a minute) or the default (step
+``--quick`` (a scan step of 0.05 and 12 bisection steps; seconds) or the default (step
 0.02, 20 steps). It prints a table of e_c for N = 1…12 in three starts (line, wall, elastic
 wall), the errors of the three-ball and four-ball values against 7 − 4√3 and 3 − 2√2 (headline:
 two balls on a wall at e_c = 0.171576 with ``--quick``, 3e-6 above 3 − 2√2), whether e_c rises

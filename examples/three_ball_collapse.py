@@ -9,7 +9,7 @@ Run::
 
     python examples/three_ball_collapse.py --quick --json three_ball.json --png three_ball.png
 
-``--quick`` (about half a minute): 5 counts, 24 bisection steps, 3 collapse times; without it 12
+``--quick`` (seconds): 5 counts, 24 bisection steps, 3 collapse times; without it 12
 counts, 30 steps, 8 collapse times. It prints the collision counts against the exact ones, the
 bisected e_c and its error (headline: e_c = 0.0717997 with ``--quick``, 3.0e-6 above 7 − 4√3;
 target |error| < 1e-4), the collapse times against the exact geometric sum, and where the run
@@ -194,7 +194,7 @@ def precision_profile(e):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--quick", action="store_true", help="fewer points (about half a minute)")
+    p.add_argument("--quick", action="store_true", help="fewer points (seconds)")
     p.add_argument("--json", metavar="PATH", help="write the numbers here")
     p.add_argument("--png", metavar="PATH", default="three_ball_collapse.png")
     args = p.parse_args(argv)
