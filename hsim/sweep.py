@@ -29,8 +29,13 @@ any order, repeats every run bit for bit::
     canonical = json.dumps({"salt": salt, "params": {key: value for key in by}},
                            sort_keys=True, separators=(",", ":"))
 
-``by`` (default: every varying key, labels included) chooses which parameters the seed depends
-on: ``by: [collisions.e]`` gives the same initial gas at every value of the other keys (e.g. the
+``by`` chooses which parameters the seed depends on. By default it is every varying key
+(labels included) except the numerical settings of :data:`NUMERICAL` (the kick step, the
+opening angle, the gravity method, the engine, the collapse tolerances, the end of the run and
+the output): a convergence study in ``gravity.dt`` or ``gravity.theta`` starts every point from
+the same initial state, while a grid over ``collisions.e`` or ``particles.generate.n`` draws an
+independent state per value. ``by: []`` holds the initial state fixed across every point;
+``by: [collisions.e]`` gives the same initial gas at every value of the other keys (e.g. the
 same gas with and without the TC model). The seed is written into ``seed.keys`` (default
 ``run.seed``, plus ``particles.generate.seed`` when the scene generates its particles), except
 into a key the sweep sets itself. ``salt`` draws another, equally reproducible, ensemble.
@@ -72,8 +77,12 @@ __all__ = ["Sweep", "SweepError", "SweepResult", "derive_seed", "expand", "forma
            "load_sweep", "run_sweep"]
 
 EXECUTORS = ("process", "dask", "serial")
+NUMERICAL = ("engine", "gravity.dt", "gravity.theta", "gravity.method", "collapse", "run.until",
+             "run.max_events", "output")
+"""Key paths (and their sub-keys) that set how a run is computed, not what is simulated: by
+default they do not enter the seed, so that varying them keeps the initial state."""
 TABLE_COLUMNS = ("status", "time", "events", "collisions", "collisions_per_particle",
-                 "energy_ratio", "collapse_time", "collapse_particles", "collapse_burst",
+                 "energy_ratio", "energy_error", "collapse_time", "collapse_particles", "collapse_burst",
                  "wall_s")
 """Summary columns of the table after the id, the parameters and the seed (see :func:`row_of`)."""
 
@@ -213,6 +222,11 @@ def derive_seed(params: Mapping[str, Any], salt: int = 0) -> int:
     return int.from_bytes(hashlib.sha256(canonical.encode()).digest()[:8], "big") >> 1
 
 
+def is_numerical(key: str) -> bool:
+    """Whether ``key`` is (under) one of the numerical settings of :data:`NUMERICAL`."""
+    return any(key == k or key.startswith(k + ".") for k in NUMERICAL)
+
+
 def _override(key: str, value: Any) -> str:
     """``key=value`` in the form :func:`hsim.scene.apply_overrides` parses (JSON is YAML)."""
     return f"{key}={json.dumps(value, allow_nan=False)}"
@@ -247,7 +261,8 @@ def expand(sweep: Sweep) -> list[dict[str, Any]]:
         params = {key: value for key, value, _ in entries}
         origin = dict(where)
         origin.update({key: path for key, _, path in entries})
-        by = sweep.seed.by if sweep.seed.by is not None else list(params)
+        by = sweep.seed.by if sweep.seed.by is not None else [
+            key for key in params if not is_numerical(key)]
         seed = derive_seed({key: params[key] for key in by}, sweep.seed.salt)
         overrides = [_override(k, v) for k, v in sweep.set.items()]
         overrides += [_override(k, v) for k, v in params.items() if not k.startswith("_")]
@@ -346,7 +361,9 @@ class SweepResult:
 def row_of(sweep: Sweep, run: Mapping[str, Any]) -> dict[str, Any]:
     """One table row: id, parameters, seed, then :data:`TABLE_COLUMNS` from the summary.
 
-    ``collisions_per_particle`` is ``2 C / N``; ``energy_ratio`` is ``E_final / E_initial``;
+    ``collisions_per_particle`` is ``2 C / N``; ``energy_ratio`` is ``E_final / E_initial``
+    (empty with gravity, where the total energy has no fixed sign and the ratio means nothing);
+    ``energy_error`` is the summary's relative energy error (dissipation accounted for);
     ``collapse_*`` are the collapse report's time, number of particles involved and
     ``collisions_in_burst`` (empty without a collapse).
     """
@@ -363,7 +380,9 @@ def row_of(sweep: Sweep, run: Mapping[str, Any]) -> dict[str, Any]:
         "status": s["status"], "time": s["time"], "events": s["events"],
         "collisions": s["collisions"],
         "collisions_per_particle": 2.0 * s["collisions"] / n if n else 0.0,
-        "energy_ratio": s["energy_final"] / s["energy_initial"] if s["energy_initial"] else None,
+        "energy_ratio": (s["energy_final"] / s["energy_initial"]
+                         if s["energy_initial"] and s.get("potential_energy") is None else None),
+        "energy_error": s.get("energy_error"),
         "collapse_time": c.get("time"),
         "collapse_particles": len(c["particles"]) if c else None,
         "collapse_burst": c.get("collisions_in_burst"),

@@ -172,3 +172,28 @@ def test_unreadable_or_non_mapping_sweep_and_base_files_are_sweep_errors(tmp_pat
     sweep = load_sweep({"base": str(bad), "grid": {"collisions.e": [0.1]}})
     with pytest.raises(SweepError, match=rf"^base: .*expected {expected}"):
         expand(sweep)
+
+
+def test_numerical_settings_keep_the_initial_state_and_gravity_rows_report_the_energy_error(
+        tmp_path):
+    """A convergence study in the kick step starts every point from the same cloud (the seed
+    skips numerical keys), while a physical key still draws a state per value; with gravity the
+    table gives the energy error, not a ratio of energies of no fixed sign."""
+    cloud = {"dimension": 3, "box": {"kind": "open"},
+             "particles": {"generate": {"kind": "uniform_sphere", "n": 60,
+                                        "packing_fraction": 0.05, "temperature": 0.0},
+                           "radius": 0.03, "mass": 1 / 60},
+             "collisions": {"model": "restitution", "e": 0.5},
+             "gravity": {"G": 1.0, "method": "direct", "dt": 0.02}, "run": {"until": 0.1}}
+    sweep = {"base": cloud, "grid": {"gravity.dt": [0.02, 0.01], "gravity.theta": [0.5, 0.7]},
+             "output": {"dir": str(tmp_path)}}
+    result = run_sweep(sweep, executor="serial", progress=False)
+    assert len({r["seed"] for r in result.rows}) == 1
+    assert len({run["summary"]["energy_initial"] for run in result.runs}) == 1
+    assert all(r["energy_ratio"] is None for r in result.rows)
+    assert [r["energy_error"] for r in result.rows] == \
+        [run["summary"]["energy_error"] for run in result.runs]
+    assert abs(result.rows[0]["energy_error"]) > abs(result.rows[2]["energy_error"]) > 0  # dt²
+    physical = expand(load_sweep({"base": cloud, "grid": {"gravity.dt": [0.02, 0.01],
+                                                          "particles.generate.n": [60, 61]}}))
+    assert physical[0]["seed"] == physical[2]["seed"] != physical[1]["seed"]
