@@ -5,6 +5,7 @@
 - Walls: the analytic wall-contact time, ``v_n → −e v_n`` and the energy lost.
 - The invalid-state rules of REFERENCE.md §1 inside an engine.
 """
+import itertools
 import math
 from fractions import Fraction
 
@@ -181,6 +182,55 @@ def test_inelastic_collapse_is_reported_not_counted(engine):
     except hsim.SimulationError:
         return
     assert status != "completed", f"completed with {sim.diagnostics()['collisions']} collisions"
+
+
+# --- fast against reference, bit for bit ------------------------------------------------------
+
+# Collisions per case: 10^4 in 2D and 3D; 3000 in 1D, where equal spheres only swap velocities
+# and the reference engine's many refresh events would triple the runtime.
+MATRIX_COLLISIONS = {1: 3000, 2: 10**4, 3: 10**4}
+MATRIX = list(itertools.product([1, 2, 3], ["open", "periodic", "walls"],
+                                ["elastic", "restitution"]))
+
+
+@pytest.mark.parametrize("dim, box, model", MATRIX, ids=["-".join(map(str, c)) for c in MATRIX])
+def test_fast_and_reference_engines_agree_bit_for_bit(make_gas, dim, box, model):
+    """Random small systems (N = 20..60): the same collisions in the same order at the same
+    times, and the same final state, to the last bit.
+
+    Both engines evaluate every pair time from the later of the two particles' local times and
+    apply every event through the same kernels (:mod:`hsim.engine.events`), so nothing may
+    differ, not even by an ulp. Open clusters stop colliding, so they run to t = 15 instead of
+    an event budget.
+    """
+    case = MATRIX.index((dim, box, model))
+    # N = 20..60; periodic 3D needs N >= 40 for a box above the fast engine's 4·(2R) minimum
+    n = 40 + (7 * case) % 21 if (dim, box) == (3, "periodic") else 20 + (7 * case) % 41
+    # 1D gases of more than ~8 balls collapse at e = 0.8 (McNamara & Young 1992): detection
+    # would end them early; this test compares the engines over the whole budget, so it is off
+    scene = make_gas(dim, box, model, n=n, seed=case + 1, e=0.8, collapse={"detect": False})
+    until = 15.0 if box == "open" else None
+    budget = MATRIX_COLLISIONS[dim]
+    runs = {}
+    for engine in ENGINES:
+        sim = hsim.Simulation(scene, engine=engine, log_capacity=budget)
+        runs[engine] = (sim.run(until=until, events=budget), sim)
+    (s_fast, fast), (s_ref, ref) = runs["fast"], runs["reference"]
+    assert s_fast == s_ref
+    assert s_fast in (("completed", "max_events") if box == "open" else ("max_events",))
+    assert len(fast.collision_log) > (20 if box == "open" else budget // 2)
+    assert fast.collision_log == ref.collision_log  # pairs and times, exactly
+    assert all(i < j for i, j, _ in fast.collision_log)
+    assert np.all(np.diff([t for _, _, t in fast.collision_log]) >= 0.0)
+    df, dr = fast.diagnostics(), ref.diagnostics()
+    # (sums over particles such as the kinetic energy run in each engine's row order: not here)
+    for key in ("events", "collisions", "wall_events", "refreshes", "time", "energy_dissipated",
+                "virial"):
+        assert df[key] == dr[key], key
+    assert (df["wall_events"] > 0) == (box == "walls")
+    for key in ("position", "velocity", "collisions"):
+        assert np.array_equal(fast.state[key], ref.state[key]), key
+    assert fast.state["collisions"].sum() == 2 * df["collisions"]
 
 
 # --- conservation ----------------------------------------------------------------------------
