@@ -225,3 +225,69 @@ def test_min_speed_makes_slow_collisions_elastic(engine):
     # every collision faster than the floor lost energy; the slow ones none
     exact, _, _ = exact_1d(THREE_X, THREE_V, 0.05, max_collisions=6)
     assert [c[:2] for c in sim.collision_log[:6]] == [c[:2] for c in exact]
+
+
+# --- the burst is consecutive degenerate collisions of one particle, not a running total ----
+
+WINDOW_GAS = dict(n=40, seed=3, phi=0.3, e=0.8)
+WINDOW = 0.2  # about half the mean free time: many collisions of a particle come this soon
+
+
+def window_gas(make_gas, engine, burst):
+    """A cooling 2D gas whose only degeneracy criterion is a wide window (floors off)."""
+    collapse = {"detect": True, "action": "stop", "window": WINDOW, "burst": burst,
+                "speed_floor": 0.0, "gap_floor": 0.0}
+    return hsim.Simulation(make_gas(2, "periodic", "restitution", collapse=collapse,
+                                    **WINDOW_GAS), engine=engine, log_capacity=3000)
+
+
+def window_runs(log, window):
+    """From a collision log: each particle's runs of collisions within ``window`` of its
+    previous one, as ``(k, p, run, k_start)`` whenever particle ``p``'s run grows at collision
+    ``k`` (the run began at collision ``k_start``); and each particle's total of such collisions.
+    """
+    last, run, start, total, grows = {}, {}, {}, {}, []
+    for k, (i, j, t) in enumerate(log):
+        for p in (i, j):
+            if t - last.get(p, -math.inf) <= window:
+                run[p] = run.get(p, 0) + 1
+                if run[p] == 1:
+                    start[p] = k
+                total[p] = total.get(p, 0) + 1
+                grows.append((k, p, run[p], start[p]))
+            else:
+                run[p] = 0
+            last[p] = t
+    return grows, total
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_degenerate_collisions_that_are_not_consecutive_are_no_collapse(make_gas, engine):
+    """Over 3000 collisions no particle has more than 5 degenerate collisions in a row, but some
+    have up to 12 in all: with burst 6 the run must not stop (it would with a counter that is
+    never reset by a non-degenerate collision)."""
+    sim = window_gas(make_gas, engine, burst=6)
+    assert sim.run(events=3000) == "max_events"
+    assert sim.summary()["collapse"] is None
+    grows, total = window_runs(sim.collision_log, WINDOW)
+    assert len(sim.collision_log) == 3000
+    assert max(run for _, _, run, _ in grows) == 5
+    assert max(total.values()) >= 12
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_collapse_is_reported_at_the_first_run_of_burst_consecutive_collisions(make_gas,
+                                                                                engine):
+    """burst 5: the run stops at the first collision that completes 5 degenerate collisions in
+    a row of one particle (as counted from the log), and the report gives that burst."""
+    sim = window_gas(make_gas, engine, burst=5)
+    assert sim.run(events=3000) == "collapsed"
+    log = sim.collision_log
+    grows, _ = window_runs(log, WINDOW)
+    k, p, run, k_start = next(g for g in grows if g[2] == 5)
+    assert len(log) == k + 1  # nothing after the collision that completed the burst
+    r = sim.collapse_report
+    assert r["time"] == log[k][2] and r["trigger"] == p
+    assert r["consecutive"] == 5
+    assert r["collisions_in_burst"] == k - k_start + 1
+    assert r["burst_began"] == log[k_start][2]
