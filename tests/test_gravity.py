@@ -1,11 +1,13 @@
 """Gravity kernels: the Barnes–Hut tree against direct summation, and both against theory.
 
-Error bounds. At N = 3000 the measured tree errors (3 seeds, random masses) are, in 3D,
-RMS 2.4–4.5e-5 / 1.6–3.5e-4 / 0.7–1.4e-3 and 99th percentile 0.8–1.8e-4 / 5.3–9.2e-4 /
-2.5–5.1e-3 at θ = 0.3 / 0.5 / 0.7, on a uniform ball and on a Plummer sphere; in 2D (uniform
-disk, projected Plummer) about twice that. The bounds below are ~3× the worst of those, the
-levels the module documents. The error is a quadrupole truncation error, so it must fall by at
-least 2× per θ step (θ³ scaling would give 2.7–4.6×).
+Force errors. The tree's errors on the four clouds of the ``cloud`` fixture (N = 3000, seed 7,
+masses uniform in [0.5, 1.5]/N) are deterministic, so they are pinned to their measured values
+(:data:`MEASURED`) within a factor :data:`PINNED`: loose enough for any reordering of the
+floating-point sums (which moves them by ~1e-10 of themselves), tight enough that a weaker
+opening criterion fails. The centre-of-mass offset δ in the opening radius ``s/θ + δ`` (Barnes
+1994; Salmon & Warren 1994) is what such a test must see: without it the RMS errors rise by
+5–50 % and the largest ones up to 2×. The error is a quadrupole truncation error, so it must
+also fall by at least 2× per θ step (θ³ scaling would give 2.7–4.6×).
 """
 import math
 
@@ -17,10 +19,18 @@ from hsim.gravity import tree as tree_mod
 
 N = 3000
 THETAS = (0.3, 0.5, 0.7)
-BOUNDS = {  # θ: (RMS, 99th percentile) of |a − a_direct|/|a_direct|
-    3: {0.3: (1.5e-4, 6e-4), 0.5: (1e-3, 3e-3), 0.7: (4e-3, 1.5e-2)},
-    2: {0.3: (3e-4, 1.2e-3), 0.5: (2e-3, 6e-3), 0.7: (8e-3, 3e-2)},
+PINNED = 1.15  # measured/1.15 < error < 1.15 measured
+MEASURED = {  # (dim, cloud): {θ: (RMS, max) of |a − a_direct|/|a_direct|}, measured
+    (3, "uniform"): {0.3: (4.280e-5, 1.043e-3), 0.5: (3.757e-4, 1.337e-2),
+                     0.7: (2.525e-3, 1.089e-1)},
+    (3, "plummer"): {0.3: (2.240e-5, 1.468e-4), 0.5: (1.601e-4, 1.987e-3),
+                     0.7: (8.504e-4, 1.428e-2)},
+    (2, "uniform"): {0.3: (8.264e-5, 1.250e-3), 0.5: (7.081e-4, 2.323e-2),
+                     0.7: (3.319e-3, 7.602e-2)},
+    (2, "plummer"): {0.3: (4.850e-5, 1.004e-3), 0.5: (3.269e-4, 7.441e-3),
+                     0.7: (2.153e-3, 4.861e-2)},
 }
+# (the largest errors are at the few particles where |a_direct| is smallest: near the centre)
 
 
 def uniform(n, dim, rng):
@@ -53,22 +63,23 @@ def cloud(request):
     return dim, pos, mass, gravity.accelerations(pos, mass, method="direct")
 
 
-def test_tree_error_within_theta_bound_and_falls_with_theta(cloud):
+def test_tree_error_is_the_measured_one_and_falls_with_theta(cloud, request):
     dim, pos, mass, ref = cloud
+    measured = MEASURED[request.node.callspec.params["cloud"]]
     rms = []
     for theta in THETAS:
         a = gravity.accelerations(pos, mass, method="tree", theta=theta)
         assert a.shape == (N, dim)
         e = relative_errors(a, ref)
         rms.append(math.sqrt(np.mean(e * e)))
-        p99 = np.percentile(e, 99)
-        b_rms, b_p99 = BOUNDS[dim][theta]
-        assert rms[-1] < b_rms and p99 < b_p99, (theta, rms[-1], p99)
+        for got, pinned in zip((rms[-1], e.max()), measured[theta]):
+            assert pinned / PINNED < got < pinned * PINNED, (theta, rms[-1], e.max())
     assert rms[0] * 2 < rms[1] and rms[1] * 2 < rms[2], rms
 
 
 def test_quadrupole_moments_reduce_the_error(cloud):
-    """The same tree with its quadrupoles zeroed (monopole only) is several times worse."""
+    """The same tree with its quadrupoles zeroed (monopole only) is several times worse:
+    measured 5.1–5.3× in 3D and 16–28× in 2D at θ = 0.5, so 3× is a floor with room."""
     dim, pos, mass, ref = cloud
     t = gravity.build_tree(pos, mass)
     with_q = gravity.accelerations(pos, mass, theta=0.5, tree=t)
@@ -80,6 +91,7 @@ def test_quadrupole_moments_reduce_the_error(cloud):
 
 
 def test_direct_conserves_momentum_to_round_off(cloud):
+    """Pairwise forces cancel exactly but for round-off: measured 0.7–5e-16 of ``Σ m|a|``."""
     dim, pos, mass, ref = cloud
     total = np.abs((mass[:, None] * ref).sum(axis=0)).max()
     scale = (mass * np.linalg.norm(ref, axis=1)).sum()
@@ -87,7 +99,11 @@ def test_direct_conserves_momentum_to_round_off(cloud):
 
 
 def test_tree_momentum_error_bounded_by_tree_error(cloud):
-    """``Σ m a`` of the tree is ``Σ m δa``: below the mass-weighted force error, and < 1e-4."""
+    """``Σ m a`` of the tree is ``Σ m δa``: below the mass-weighted force error, and < 1e-4.
+
+    Measured at θ = 0.5, relative to ``Σ m|a|``: ``|Σ m a|`` 0.7–1.2e-5 in 3D and 7e-7 in 2D,
+    the mass-weighted error ``Σ m|δa|`` 1.0–1.2e-4 in 3D and 1.3–2.8e-5 in 2D.
+    """
     dim, pos, mass, ref = cloud
     a = gravity.accelerations(pos, mass, theta=0.5)
     scale = (mass * np.linalg.norm(ref, axis=1)).sum()
@@ -98,6 +114,8 @@ def test_tree_momentum_error_bounded_by_tree_error(cloud):
 
 
 def test_tree_potential_energy_close_to_direct(cloud):
+    """Measured |W_tree/W_direct − 1|: at most 3.9e-6 at θ = 0.3 and 1.1e-4 at θ = 0.7 (both
+    on the 2D uniform disk; 3D: 0.5–0.9e-6 and 1.8–4.8e-6); the bounds are ~5× those."""
     dim, pos, mass, ref = cloud
     w_direct = gravity.potential_energy(pos, mass, method="direct")
     for theta, tol in ((0.3, 2e-5), (0.7, 5e-4)):
@@ -206,6 +224,9 @@ def test_parallel_variant_gives_the_same_bits():
 
 
 def test_dynamical_time_from_a_robust_peak_density():
+    """A uniform ball: the largest cell density of a sample lies above the mean density by its
+    sampling scatter, measured 1.12× here (1.3–1.6× over N = 10³–10⁵, documented by
+    :func:`hsim.gravity.max_density`); the bounds 1 and 2.5 bracket that."""
     n, M, R, G = 4000, 2.0, 1.0, 3.0
     pos = R * uniform(n, 3, np.random.default_rng(2))
     rho_true = 3 * M / (4 * math.pi * R ** 3)
