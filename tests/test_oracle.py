@@ -123,7 +123,7 @@ def test_engines_follow_the_oracle(history, engine):
     if model == "rough":
         w_ora = np.array(oracle.spin)
         assert np.abs(w_ora).max() > 0.1 * v_scale  # the collisions did spin them up
-        np.testing.assert_allclose(spins(sim), w_ora, rtol=0, atol=TOL * v_scale / 0.5)
+        np.testing.assert_allclose(spins(sim), w_ora, rtol=0, atol=TOL * v_scale / 0.5)  # ω ~ v/R
     if model == "elastic" and box != "walls":
         assert d["energy_dissipated"] == oracle.dissipated == 0.0
     else:
@@ -139,11 +139,12 @@ def test_oracle_contact_time_is_exact_for_a_head_on_pair():
     assert contact_dt([2.0, 0.0], [-2.0, 0.0], 1.0) == 0.5
     assert contact_dt([1.0, 0.0], [-1.0, 0.0], 1.0) == 0.0
     assert contact_dt([1.0 - 1e-15, 0.0], [1.0, 0.0], 1.0) == np.inf
-    assert contact_dt([2.0, 1.0], [-1.0, 0.0], 1.0) == np.inf  # misses (grazes at b = s)
+    assert contact_dt([2.0, 1.0], [-1.0, 0.0], 1.0) == np.inf  # impact parameter 1 = s: grazes
 
 
 def test_oracle_matches_the_exact_three_ball_history():
-    """The rational three-ball history of tests/test_reference.py (e = 0.5: t = 1, 41/29, 83/47)."""
+    """The rational three-ball history of tests/test_reference.py: e = 0.5, collisions at
+    t = 1, 41/29, 83/47."""
     oracle = Oracle([[0.0], [2.0], [4.3]], [[0.9], [-0.1], [-0.8]], 0.5, 1.0, e=0.5).run()
     assert [c[:2] for c in oracle.log] == [(0, 1), (1, 2), (0, 1)]
     np.testing.assert_allclose([c[2] for c in oracle.log], [1, 41 / 29, 83 / 47], rtol=1e-15)

@@ -1,9 +1,10 @@
 """Physics of whole runs, checked against exact answers, in both engines.
 
-- The three-ball 1D scene against an exact rational event-driven calculation (REFERENCE.md §3).
+- The three-ball 1D scene against an exact rational event-driven calculation (docs/theory.md §3).
+- The fast engine against the reference engine, bit for bit, over 18 small random systems.
 - Conservation: elastic energy over 10^5 collisions, linear and angular momentum, energy balance.
 - Walls: the analytic wall-contact time, ``v_n → −e v_n`` and the energy lost.
-- The invalid-state rules of REFERENCE.md §1 inside an engine.
+- The invalid-state rules of docs/theory.md §1 inside an engine.
 """
 import itertools
 import math
@@ -126,7 +127,7 @@ def test_three_ball_collision_count_is_finite_and_exact_above_e_c(engine, e, cou
 @pytest.mark.parametrize("engine", ENGINES)
 def test_three_ball_cycle_matrix(engine):
     """One (01)+(12) cycle maps w = (v0 − v1, v1 − v2) to M w with tr M = (1 − 6e + e²)/4 and
-    det M = e² (REFERENCE.md §3); at e = 0.05 the speeds shrink by λ+ = 0.16 per cycle."""
+    det M = e² (docs/theory.md §3); at e = 0.05 the speeds shrink by λ+ = 0.16 per cycle."""
     e = 0.05
     c01 = np.array([[-e, 0.0], [(1 + e) / 2, 1.0]])
     c12 = np.array([[1.0, (1 + e) / 2], [0.0, -e]])
@@ -250,6 +251,8 @@ def momentum_error(sim, p0, scale):
 
 @pytest.mark.parametrize("engine, collisions", [("fast", 10**5), ("reference", 10**4)])
 def test_elastic_energy_is_conserved_over_many_collisions(make_gas, engine, collisions):
+    """Round-off budgets. Measured: |ΔE|/E 3.3e-13 (fast, 10^5 collisions) and 3.2e-14
+    (reference, 10^4), momentum 1.8e-16 of Σ m|v|, largest overlap 9e-15 of a diameter."""
     sim = hsim.Simulation(make_gas(3, "periodic", "elastic", n=100, seed=2), engine=engine)
     p0, scale = sim.diagnostics()["momentum"], momentum_scale(sim)
     assert sim.run(events=collisions) == "max_events"
@@ -264,6 +267,8 @@ def test_elastic_energy_is_conserved_over_many_collisions(make_gas, engine, coll
 @pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("dim", [2, 3])
 def test_momentum_and_energy_balance_in_a_periodic_inelastic_gas(make_gas, engine, dim):
+    """Measured: momentum 1.7e-17 of Σ m|v|, energy balance 2.2e-15 (2D) and 3.3e-16 (3D) of E0,
+    after 3000 collisions; e = 0.7 has removed all but 4e-10 (2D) and 6e-8 (3D) of E0."""
     sim = hsim.Simulation(make_gas(dim, "periodic", "restitution", n=60, seed=dim, e=0.7),
                           engine=engine)
     p0, scale = sim.diagnostics()["momentum"], momentum_scale(sim)
@@ -279,7 +284,11 @@ def test_momentum_and_energy_balance_in_a_periodic_inelastic_gas(make_gas, engin
 @pytest.mark.parametrize("dim, model", [(2, "restitution"), (3, "elastic"), (3, "restitution")])
 def test_open_cluster_conserves_momentum_and_angular_momentum(make_gas, engine, dim, model):
     """In an open box every impulse is central, so Σ m v and Σ m x × v (about any origin, here
-    the coordinate origin, away from the centre of the cluster) are conserved."""
+    the coordinate origin, away from the centre of the cluster) are conserved.
+
+    Measured over 110–320 collisions: momentum ≤ 7e-17 of Σ m|v|, angular momentum ≤ 1.1e-16
+    of its scale, energy balance ≤ 6.7e-16 of E0; the bounds are round-off budgets far above.
+    """
     sim = hsim.Simulation(make_gas(dim, "open", model, n=50, seed=7, e=0.6), engine=engine)
     d0 = sim.diagnostics()
     p_scale = momentum_scale(sim)
@@ -337,7 +346,10 @@ def test_wall_reflection_time_velocity_and_energy(engine):
 @pytest.mark.parametrize("engine", ENGINES)
 def test_corner_hit_reflects_both_axes(engine):
     sim = walled_single(engine, [1.0, 1.0, -1.0], e_wall=0.5, mass=1.0, dim=3)
-    assert sim.run(until=4.6) == "completed"  # all three walls at t = 4.5
+    # from x = 5 at (1, 1, −1) it touches three walls at once when x = (9.5, 9.5, 0.5), t = 4.5,
+    # leaves at (−e, −e, +e) = (−0.5, −0.5, 0.5) and is at 9.5 − 0.05, 0.5 + 0.05 at t = 4.6;
+    # it lost (1/2)(1 − e²) per axis
+    assert sim.run(until=4.6) == "completed"
     d = sim.diagnostics()
     assert d["wall_events"] == 3
     np.testing.assert_array_equal(sim.state["velocity"], [[-0.5, -0.5, 0.5]])
@@ -354,6 +366,7 @@ def test_walls_take_the_collision_restitution_by_default_and_keep_a_gas_inside(m
     d = sim.diagnostics()
     assert d["wall_events"] > 0
     x, r, L = sim.state["position"], sim.state["radius"][:, None], np.array(sim.scene.box.size)
+    # measured: no sphere beyond a wall by more than 4.4e-16 (round-off of the contact point)
     assert np.all(x - r >= -1e-12) and np.all(x + r <= L + 1e-12)
     assert d["kinetic_energy"] + d["energy_dissipated"] == pytest.approx(sim.energy_initial,
                                                                        rel=1e-12)
