@@ -1,4 +1,4 @@
-"""Inelastic collapse: detection, the report, the TC rules (REFERENCE.md §3)."""
+"""Inelastic collapse: detection, the report, the TC rules (docs/theory.md §3)."""
 import math
 from fractions import Fraction
 
@@ -59,7 +59,8 @@ def test_collapse_report_says_when_where_and_how(engine):
     assert r["trigger"] == 1  # the middle ball takes part in every collision
     assert r["consecutive"] == 10  # the scene's default burst
     assert r["collisions_in_burst"] >= r["consecutive"]
-    assert 0 <= r["last_gap"] < 1e-12 and 0 <= r["last_relative_speed"] < 1e-6  # from ~1
+    # measured: the last gap is 0 (below round-off) and the last approach speed 7.0e-9, from ~1
+    assert 0 <= r["last_gap"] < 1e-12 and 0 <= r["last_relative_speed"] < 1e-6
     # the state is valid: no overlap, momentum kept, energy bookkept
     d = sim.summary()
     assert d["max_overlap"] < 1e-12 and d["momentum_drift"] < 1e-15
@@ -77,7 +78,8 @@ def test_collapse_error_action_raises_with_the_report():
 
 
 def test_detection_off_counts_on_into_round_off():
-    """Without detection the run 'completes' with a round-off count: why detection is default."""
+    """Without detection the run 'completes' with a round-off count (815 collisions, where the
+    exact history has infinitely many before t_c): why detection is the default."""
     sim = three_ball(e=0.05, detect=False)
     assert sim.run(until=10.0) == "completed"
     assert sim.summary()["collisions"] > 100
@@ -94,7 +96,8 @@ def test_tc_rules_keep_a_collapsing_scene_running(engine, rule):
     assert d["momentum_drift"] < 1e-15
     assert d["energy_final"] + d["energy_dissipated"] == pytest.approx(d["energy_initial"],
                                                                        rel=1e-14)
-    assert d["energy_dissipated"] > 0.9 * d["energy_initial"]  # still strongly inelastic
+    # still strongly inelastic: measured 0.9993 (tc) and 0.9958 (min_travel) of E0 dissipated
+    assert d["energy_dissipated"] > 0.9 * d["energy_initial"]
     v = sim.state["velocity"].ravel()
     assert v[0] < v[1] < v[2]  # they separate: the burst ended
 
@@ -198,7 +201,7 @@ def test_tc_needs_a_model_it_can_make_elastic():
 
 def test_exact_collapse_time_is_the_geometric_sum():
     """Check of the oracle itself: the exact collision times converge on 17/11 geometrically,
-    with interval ratio λ−/λ+ = (1/64)/0.16 per cycle (REFERENCE.md §3)."""
+    with interval ratio λ−/λ+ = (1/64)/0.16 per cycle (docs/theory.md §3)."""
     exact, _, _ = exact_1d(THREE_X, THREE_V, Fraction(1, 20), max_collisions=40)
     times = [c[2] for c in exact]
     cycle = [times[k + 2] - times[k] for k in range(20, 38, 2)]
@@ -225,3 +228,69 @@ def test_min_speed_makes_slow_collisions_elastic(engine):
     # every collision faster than the floor lost energy; the slow ones none
     exact, _, _ = exact_1d(THREE_X, THREE_V, 0.05, max_collisions=6)
     assert [c[:2] for c in sim.collision_log[:6]] == [c[:2] for c in exact]
+
+
+# --- the burst is consecutive degenerate collisions of one particle, not a running total ----
+
+WINDOW_GAS = dict(n=40, seed=3, phi=0.3, e=0.8)
+WINDOW = 0.2  # about half the mean free time: many collisions of a particle come this soon
+
+
+def window_gas(make_gas, engine, burst):
+    """A cooling 2D gas whose only degeneracy criterion is a wide window (floors off)."""
+    collapse = {"detect": True, "action": "stop", "window": WINDOW, "burst": burst,
+                "speed_floor": 0.0, "gap_floor": 0.0}
+    return hsim.Simulation(make_gas(2, "periodic", "restitution", collapse=collapse,
+                                    **WINDOW_GAS), engine=engine, log_capacity=3000)
+
+
+def window_runs(log, window):
+    """From a collision log: each particle's runs of collisions within ``window`` of its
+    previous one, as ``(k, p, run, k_start)`` whenever particle ``p``'s run grows at collision
+    ``k`` (the run began at collision ``k_start``); and each particle's total of such collisions.
+    """
+    last, run, start, total, grows = {}, {}, {}, {}, []
+    for k, (i, j, t) in enumerate(log):
+        for p in (i, j):
+            if t - last.get(p, -math.inf) <= window:
+                run[p] = run.get(p, 0) + 1
+                if run[p] == 1:
+                    start[p] = k
+                total[p] = total.get(p, 0) + 1
+                grows.append((k, p, run[p], start[p]))
+            else:
+                run[p] = 0
+            last[p] = t
+    return grows, total
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_degenerate_collisions_that_are_not_consecutive_are_no_collapse(make_gas, engine):
+    """Over 3000 collisions no particle has more than 5 degenerate collisions in a row, but some
+    have up to 12 in all: with burst 6 the run must not stop (it would with a counter that is
+    never reset by a non-degenerate collision)."""
+    sim = window_gas(make_gas, engine, burst=6)
+    assert sim.run(events=3000) == "max_events"
+    assert sim.summary()["collapse"] is None
+    grows, total = window_runs(sim.collision_log, WINDOW)
+    assert len(sim.collision_log) == 3000
+    assert max(run for _, _, run, _ in grows) == 5
+    assert max(total.values()) >= 12
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_collapse_is_reported_at_the_first_run_of_burst_consecutive_collisions(make_gas,
+                                                                                engine):
+    """burst 5: the run stops at the first collision that completes 5 degenerate collisions in
+    a row of one particle (as counted from the log), and the report gives that burst."""
+    sim = window_gas(make_gas, engine, burst=5)
+    assert sim.run(events=3000) == "collapsed"
+    log = sim.collision_log
+    grows, _ = window_runs(log, WINDOW)
+    k, p, run, k_start = next(g for g in grows if g[2] == 5)
+    assert len(log) == k + 1  # nothing after the collision that completed the burst
+    r = sim.collapse_report
+    assert r["time"] == log[k][2] and r["trigger"] == p
+    assert r["consecutive"] == 5
+    assert r["collisions_in_burst"] == k - k_start + 1
+    assert r["burst_began"] == log[k_start][2]
