@@ -59,6 +59,16 @@ def _parser():
     w.add_argument("--dry-run", action="store_true", help="validate and list the runs only")
     w.add_argument("--no-progress", action="store_true", help="no progress bar")
     w.set_defaults(func=cmd_sweep)
+    v = sub.add_parser("validate", help="run the physics validation (exit 1 if a check fails)")
+    v.add_argument("--quick", action="store_true", help="the quick set that CI runs")
+    v.add_argument("--json", metavar="PATH", help="write the checks here as JSON")
+    v.add_argument("--report", metavar="PATH", help="write a markdown report here (figures "
+                   "beside it)")
+    v.add_argument("--extreme", action="store_true", help="add the extreme and stiff cases")
+    v.add_argument("--only", nargs="+", metavar="SECTION",
+                   choices=("equilibrium", "cooling", "error", "extreme"),
+                   help="run only these sections")
+    v.set_defaults(func=cmd_validate)
     return p
 
 
@@ -236,3 +246,20 @@ def _plot_energy(h5_path, png):
 
 def _jsonable(d):
     return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in d.items()}
+
+
+def cmd_validate(args):
+    """``hsim validate``: the physics checks of :mod:`hsim.validation`; 1 if any failed."""
+    from .validation import DEFAULT_SECTIONS, run
+    sections = args.only or (*DEFAULT_SECTIONS, *(("extreme",) if args.extreme else ()))
+    command = " ".join(["hsim validate"] + ["--quick"] * args.quick
+                       + [f"--{k} {getattr(args, k)}" for k in ("json", "report")
+                          if getattr(args, k)]
+                       + ["--extreme"] * args.extreme
+                       + ([f"--only {' '.join(args.only)}"] if args.only else []))
+    rec = run(sections, quick=args.quick, json_path=args.json, report_path=args.report,
+              command=command)
+    failed = rec.failed
+    print(f"\n{len(rec.checks)} checks, {len(failed)} failed, {rec.wall_s / 60:.1f} min"
+          + "".join(f"\n  FAILED: {c.name}" for c in failed))
+    return 1 if failed else 0
