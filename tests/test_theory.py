@@ -51,8 +51,8 @@ def test_the_identity_is_one_for_the_enskog_rate_and_its_equation_of_state(dim):
         for T, m, sigma in ((1.0, 1.0, 1.0), (2.5, 0.3, 1.7)):
             n = theory.number_density(phi, dim, sigma)
             # the virial Z − 1 = 2^(d−1) φ g is (2π/3) n σ³ g in 3D, (π/2) n σ² g in 2D
-            z = 1 + (2 * math.pi / 3 * n * sigma ** 3 if dim == 3 else math.pi / 2 * n * sigma ** 2) \
-                * theory.contact_value(phi, dim)
+            b = 2 * math.pi / 3 * sigma ** 3 if dim == 3 else math.pi / 2 * sigma ** 2
+            z = 1 + b * n * theory.contact_value(phi, dim)
             rate = theory.enskog_rate(phi, dim, T, m, sigma)
             assert theory.identity_ratio(z, rate, dim, T, m, sigma) == pytest.approx(1.0, rel=1e-14)
 

@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+import hsim
 from .. import theory
 from .scenes import box_side, gas_scene, phi_for_box
 
@@ -37,7 +38,6 @@ def run(rec, cfg) -> dict:
 
 def replica(n, phi, dim, e, seed, tau_end):
     """One cooling run sampled every half collision per particle: ``(t, τ, T/T0, status)``."""
-    import hsim
     sim = hsim.Simulation(gas_scene(n, phi, dim, seed=seed,
                                     collisions={"model": "restitution", "e": e}))
     T0 = sim.diagnostics()["temperature"]

@@ -32,6 +32,7 @@ import time
 
 import numpy as np
 
+import hsim
 from .. import theory
 from .scenes import SIGMA, gas_scene
 from .stats import bragg_peak, ks_critical, ks_normal, ratio_standard_error
@@ -96,7 +97,6 @@ def point(rec, cfg, dim, phi) -> dict:
     n = cfg["eq_n"]
     label = f"{dim}D {'η' if dim == 3 else 'φ'}={phi:g}"
     t_start = time.perf_counter()
-    import hsim
     sim = hsim.Simulation(gas_scene(n, phi, dim, seed=100 + int(1000 * phi) + dim))
     peak, melted = melt(sim, cfg)
     rec.add(f"{label} melted: Bragg S(k)/N", peak, "< 0.1", 0.1, peak < 0.1,

@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 
+import hsim
 from .scenes import EPS, gas_scene
 
 TITLE = "Error against run time (elastic, periodic, N = 1000)"
@@ -42,7 +43,6 @@ def run(rec, cfg) -> dict:
 
 def one_series(rec, cfg, dim, phi, radius) -> dict:
     """One elastic run sampled at log-spaced collision counts and its two checks."""
-    import hsim
     scene = gas_scene(N, phi, dim, seed=7)
     scene["particles"]["radius"] = radius
     sim = hsim.Simulation(scene)
@@ -75,6 +75,11 @@ def one_series(rec, cfg, dim, phi, radius) -> dict:
             "label": f"{dim}D σ={2 * radius:g}"}
 
 
+def ulp_per_collision(row) -> float:
+    """The energy error per collision in ulp of a particle's energy, ``|ΔE/E|·N/(εC)``."""
+    return row["energy_error"] * N / (EPS * row["collisions"])
+
+
 def table(series) -> list[str]:
     """Markdown rows of each series at four collision counts, and the growth exponents."""
     lines = ["| run | collisions | wall s | \\|ΔE/E\\| | momentum drift | max overlap |",
@@ -86,8 +91,7 @@ def table(series) -> list[str]:
             lines.append(f"| {s['label']} | {r['collisions']:.3g} | {r['wall_s']:.2f} | "
                          f"{r['energy_error']:.2e} | {r['momentum_drift']:.2e} | "
                          f"{r['max_overlap']:.1e} |")
-    ulp = ", ".join(f"{s['label']} {s['rows'][-1]['energy_error'] * N / (EPS * s['rows'][-1]['collisions']):.2f}"
-                    for s in series)
+    ulp = ", ".join(f"{s['label']} {ulp_per_collision(s['rows'][-1]):.2f}" for s in series)
     lines += ["", "Growth of |ΔE/E| with C (log-log slope): "
               + ", ".join(f"{s['label']} {s['exponent']:.2f}" for s in series)
               + " (0.5 = random walk, 1 = systematic). Energy error per collision in ulp of a "

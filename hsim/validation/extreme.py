@@ -15,7 +15,9 @@ import time
 
 import numpy as np
 
+import hsim
 from .. import theory
+from ..generate import random_gas
 from .error_growth import energy_bound, momentum_bound
 from .scenes import explicit, explicit_scene, fcc, gas_scene, run_limited, thermal
 from .stats import bragg_peak
@@ -72,7 +74,6 @@ def same_log(dim, box, x, v, events=2000, **kw) -> bool:
 
 def mass_ratios(rec, cfg):
     """One particle 1e6 times heavier (lighter) than the others: sound, and fast = reference."""
-    from ..generate import random_gas
     for ratio in (1e6, 1e-6):
         t0 = time.perf_counter()
         x, _, box = random_gas(300, 0.3, 1.0, 0.5, 1.0, 3, "periodic", seed=2)
@@ -126,7 +127,6 @@ def radius_ratio(rec, cfg):
 
 def crystals(rec, cfg):
     """Generated dense crystals and near-jammed fcc lattices: Z against Speedy's equation."""
-    import hsim
     for eta in (0.55, 0.58, 0.6):
         t0 = time.perf_counter()
         sim = hsim.Simulation(gas_scene(500, eta, 3, seed=3))
@@ -149,7 +149,6 @@ def crystals(rec, cfg):
 
 def lattices_at_contact(rec, cfg):
     """Simple cubic and fcc lattices with every neighbour touching: run, or a clear error."""
-    import hsim
     m = 6
     grid = np.stack(np.meshgrid(*[np.arange(m)] * 3, indexing="ij"), -1).reshape(-1, 3) + 0.5
     t0 = time.perf_counter()
@@ -187,7 +186,6 @@ def grazing(rec, cfg):
 
 def speed_decades(rec, cfg):
     """Speeds from 1e-6 to 1e6 in one gas: sound, and fast = reference."""
-    from ..generate import random_gas
     t0 = time.perf_counter()
     x, _, box = random_gas(300, 0.1, 1.0, 0.5, 1.0, 3, "periodic", seed=4)
     rng = np.random.default_rng(3)
@@ -204,7 +202,6 @@ def speed_decades(rec, cfg):
 
 def far_from_origin(rec, cfg):
     """An expanding cluster at the origin and at 1e6 σ: the same collisions, conserved."""
-    from ..generate import random_gas
     t0 = time.perf_counter()
     x, v, size = random_gas(125, 0.3, 1.0, 0.5, 1.0, 3, "periodic", seed=5)
     v = v - 0.5 * (x - size / 2)
@@ -224,7 +221,6 @@ def far_from_origin(rec, cfg):
 
 def long_run(rec, cfg):
     """``cfg["long"]`` collisions at N = 1000, η = 0.3, in runs of 10^6 (a re-base each)."""
-    import hsim
     n, eta = 1000, 0.3
     total = cfg["long"]
     t0 = time.perf_counter()
@@ -242,7 +238,6 @@ def long_run(rec, cfg):
 
 def zero_restitution(rec, cfg):
     """e = 0: three balls in 1D collapse; a 2D gas stays sound until it stops or collapses."""
-    import hsim
     t0 = time.perf_counter()
     scene = explicit_scene(1, {"kind": "open"}, [[0.0], [2.0], [4.3]], [[0.9], [-0.1], [-0.8]],
                            collisions={"model": "restitution", "e": 0.0})
@@ -260,7 +255,6 @@ def zero_restitution(rec, cfg):
 
 def tiny_systems(rec, cfg):
     """N = 0 is refused; N = 1 and N = 2 move exactly."""
-    import hsim
     t0 = time.perf_counter()
     try:
         hsim.Simulation({"dimension": 3, "particles": {"position": [], "velocity": []},

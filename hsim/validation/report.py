@@ -73,7 +73,8 @@ def write_report(path, checks, sections, command, quick, wall_s) -> Path:
              "formula and tolerance, `hsim.theory` the theory with its papers. All numbers "
              "below are measured. Units: σ = m = T0 = 1.", ""]
     for title, out in sections.items():
-        lines += [f"## {title}", "", "| check | measured | expected | tolerance | result | wall s |",
+        lines += [f"## {title}", "",
+                  "| check | measured | expected | tolerance | result | wall s |",
                   "|---|---|---|---|---|---|"]
         for c in (c for c in checks if c.section == title):
             cells = [x.replace("|", "\\|") for x in

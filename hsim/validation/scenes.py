@@ -6,6 +6,7 @@ import time
 
 import numpy as np
 
+import hsim
 from .. import theory
 
 SIGMA = 1.0  # diameter; radius 0.5, mass 1, T0 = 1 throughout
@@ -33,7 +34,6 @@ def explicit_scene(dim, box, x, v, radius=SIGMA / 2, mass=1.0, collisions=None) 
 
 def explicit(dim, box, x, v, radius=SIGMA / 2, mass=1.0, collisions=None, **kw):
     """A :class:`hsim.Simulation` of :func:`explicit_scene`; ``kw`` go to the Simulation."""
-    import hsim
     return hsim.Simulation(explicit_scene(dim, box, x, v, radius, mass, collisions), **kw)
 
 
