@@ -4,7 +4,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..boundary import KINDS, OPEN, PERIODIC
-from ..enskog import mean_free_path
+from ..theory import mean_free_path
 from .collapse import new_state
 from .events import ACCUM_NAMES, COUNTER_NAMES, positions_at
 
@@ -232,7 +232,7 @@ def choose_lead(rad, skin, L, bc):
 
     A particle keeps its direction for about a mean free path ``λ``, so an anchor that far
     ahead puts the middle of its skin sphere where it is going, not where it is. ``λ`` is
-    Enskog's (:func:`hsim.enskog.mean_free_path`). Measured at N = 10^4 (elastic, periodic), the
+    Enskog's (:func:`hsim.theory.mean_free_path`). Measured at N = 10^4 (elastic, periodic), the
     ``a`` with the fewest refreshes per collision fell from 0.9 to 0 as the collisions per skin
     of flight, ``f R/λ``, rose from 1.1 to 8, close to ``1.2 λ/(f R)``; the fewest were 24–41 %
     below those of ``a = 0`` at φ ≤ 0.2 and 10–23 % at η = 0.3–0.4 (3D) and φ = 0.4 (2D).
@@ -246,7 +246,7 @@ def choose_lead(rad, skin, L, bc):
     phi = min(packing_fraction(rad, L), 0.99)
     if phi <= 0.0:
         return 0.0
-    path = mean_free_path(phi, len(L))  # λ/R
+    path = mean_free_path(phi, len(L), sigma=2.0)  # λ/R: spheres of radius 1
     f = float(np.max(np.asarray(skin, float) / rad)) if np.all(rad > 0) else 0.0
     if f <= 0.0:
         return 0.0
