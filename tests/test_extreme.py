@@ -12,7 +12,7 @@ hang (every run is guarded by an alarm), and where there is an exact answer, tha
 - speeds spanning 12 orders of magnitude: the reference engine event by event;
 - a cluster 1e6 diameters from the origin: the same collisions as at the origin;
 - a long run with the time origin re-based at every stop (10^6 collisions; 10^8 is in
-  ``scripts/validate.py --extreme``);
+  ``hsim validate --extreme``);
 - e = 0; N = 1, N = 2 (exact trajectories) and N = 0 (a SceneError).
 
 Engine defects found here are ``xfail(strict=True)`` tests with the reproducer in the reason
@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 
 import hsim
+from hsim import theory
 from hsim.generate import random_gas
 
 EPS = np.finfo(float).eps
@@ -109,20 +110,6 @@ def thermal(n, dim, seed, mass=1.0):
     v = rng.normal(size=(n, dim)) / np.sqrt(mass)[:, None]
     v -= (mass[:, None] * v).sum(axis=0) / mass.sum()
     return v
-
-
-def speedy_z(eta):
-    """Speedy's (1998) equation of state of the hard-sphere fcc crystal,
-    ``Z = 3/(1 − z) − a (z − b)/(z − c)`` with ``z = η/η_cp``, ``a = 0.5921``, ``b = 0.7072``,
-    ``c = 0.601`` (J. Phys.: Condens. Matter 10, 4387); good to ~0.1 % from melting to close
-    packing."""
-    z = eta / (math.pi / (3 * math.sqrt(2)))
-    return 3 / (1 - z) - 0.5921 * (z - 0.7072) / (z - 0.601)
-
-
-def enskog_rate_3d(eta):
-    """ω = 4√π n σ² g(σ) √(T/m), Carnahan–Starling g(σ) (REFERENCE.md §4), T = m = σ = 1."""
-    return 4 * math.sqrt(math.pi) * (6 * eta / math.pi) * (1 - eta / 2) / (1 - eta) ** 3
 
 
 # --- mass and radius ratios -------------------------------------------------------------------
@@ -217,7 +204,7 @@ def test_dense_crystals_follow_the_crystal_equation_of_state(eta):
         sim.run(events=100_000)
     s = check_sound(sim)
     # the generator's fcc start stays crystalline above melting (η_m = 0.545)
-    assert s["compressibility"] == pytest.approx(speedy_z(eta), rel=0.01)
+    assert s["compressibility"] == pytest.approx(theory.speedy_z(eta), rel=0.01)
 
 
 @pytest.mark.parametrize("eta", [0.70, 0.73])
@@ -228,7 +215,7 @@ def test_near_jammed_fcc_follows_the_crystal_equation_of_state(eta):
         assert sim.run(until=0.5) == "completed"
     s = check_sound(sim, energy=1e-12)
     assert s["collisions"] > 10_000
-    assert s["compressibility"] == pytest.approx(speedy_z(eta), rel=0.01)
+    assert s["compressibility"] == pytest.approx(theory.speedy_z(eta), rel=0.01)
 
 
 def test_simple_cubic_cluster_at_contact_runs_and_flies_apart():
@@ -372,7 +359,7 @@ def test_a_long_run_rebases_the_time_origin_and_stays_exact():
             assert float(np.max(np.abs(sim.system.tloc))) == 0.0
     s = check_sound(sim, energy=1e-11, momentum=1e-14, overlap=1e-12)
     # after 10^6 collisions and ~100 re-basings the dynamics is still a hard-sphere fluid
-    assert s["collision_rate"] == pytest.approx(enskog_rate_3d(eta), rel=0.02)
+    assert s["collision_rate"] == pytest.approx(theory.enskog_rate(eta, 3), rel=0.02)
 
 
 # --- e = 0 ---------------------------------------------------------------------------------------

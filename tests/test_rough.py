@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import hsim
+from hsim import theory
 from hsim.diagnostics import (angular_momentum, moments_of_inertia, rotational_energy, snapshot,
                               spin_angular_momentum, total_energy)
 from hsim.engine.events import COLLISIONS
@@ -363,36 +364,10 @@ def test_perfectly_rough_elastic_gas_conserves_energy_and_reaches_equipartition(
 
 # --- homogeneous cooling of rough spheres (REFERENCE.md §5) ----------------------------------
 
-def hz_ratio_3d(e, beta, q=0.4):
-    """Huthmann & Zippelius (1997): ``R = [A − C + √((A − C)² + 4B²)]/(2B)`` (REFERENCE.md §5)."""
-    eta = q * (1 + beta) / (2 * (1 + q))
-    a = (1 - e * e) / 4 + eta * (1 - eta)
-    b = eta * eta / q
-    c = eta / q * (1 - eta / q)
-    return (a - c + np.sqrt((a - c) ** 2 + 4 * b * b)) / (2 * b)
-
-
-def hz_ratio_2d(e, beta, q=0.5):
-    """The same balance for disks (derived here; REFERENCE.md §5 gives only 3D).
-
-    Per collision, with Gaussian velocities and spins and molecular chaos, the pair gains on
-    average ``ΔE_tr = −(1 − e²) T − 2(d − 1)[η(1 − η) T − (η²/q) T_rot]`` and
-    ``ΔE_rot = 2(d − 1)[(η²/q) T − (η/q)(1 − η/q) T_rot]``; with ``d`` translational and
-    ``d_rot`` rotational degrees of freedom, ``dT/dτ ∝ ΔE_tr/d`` and ``dT_rot/dτ ∝ ΔE_rot/d_rot``.
-    In 3D (``d = d_rot = 3``) this is REFERENCE.md's ``A, B, C``; in 2D (``d = 2, d_rot = 1``) a
-    constant ratio needs ``B R² + (2C − A')R − 2B = 0`` with ``A' = (1 − e²)/2 + η(1 − η)``.
-    """
-    eta = q * (1 + beta) / (2 * (1 + q))
-    a = (1 - e * e) / 2 + eta * (1 - eta)
-    b = eta * eta / q
-    c = eta / q * (1 - eta / q)
-    return (a - 2 * c + np.sqrt((a - 2 * c) ** 2 + 8 * b * b)) / (2 * b)
-
-
 def test_huthmann_zippelius_ratio_limits():
-    assert hz_ratio_3d(1.0, 1.0) == pytest.approx(1.0, rel=1e-14)  # equipartition
-    assert hz_ratio_2d(1.0, 1.0) == pytest.approx(1.0, rel=1e-14)
-    assert hz_ratio_3d(0.9, 0.5) == pytest.approx(0.8671, abs=1e-4)
+    assert theory.rough_ratio(1.0, 1.0) == pytest.approx(1.0, rel=1e-14)  # equipartition
+    assert theory.rough_ratio(1.0, 1.0, q=0.5, dim=2) == pytest.approx(1.0, rel=1e-14)
+    assert theory.rough_ratio(0.9, 0.5) == pytest.approx(0.8671, abs=1e-4)
     # the 2D balance is the 3D one with (d − 1, d_rot) = (1, 1) instead of (2, 3): check it by
     # integrating the two rate equations numerically from T_rot = 0
     for e, beta in ((0.9, 0.5), (0.7, 0.9)):
@@ -403,7 +378,7 @@ def test_huthmann_zippelius_ratio_limits():
             de_tr = -(1 - e * e) - 2 * (d - 1) * (eta * (1 - eta) - eta ** 2 / q * r)
             de_rot = 2 * (d - 1) * (eta ** 2 / q - eta / q * (1 - eta / q) * r)
             r = (r + 1e-2 * de_rot / 1) / (1.0 + 1e-2 * de_tr / d)
-        assert r == pytest.approx(hz_ratio_2d(e, beta), rel=1e-6)
+        assert r == pytest.approx(theory.rough_ratio(e, beta, q=0.5, dim=2), rel=1e-6)
 
 
 def cooling_ratio(dim, e, beta, n, phi, seed, tau_skip=20.0, tau_end=45.0):
@@ -438,7 +413,7 @@ def mean_cooling_ratio(dim, e, beta, seeds):
 def test_homogeneous_cooling_reaches_the_huthmann_zippelius_ratio_3d():
     """REFERENCE.md §5: within 3 % for β ≥ 0.5 (16 seeds: 0.9833 of the theory, s.d. 0.95 %)."""
     ratio = mean_cooling_ratio(3, 0.9, 0.5, seeds=10)
-    assert ratio == pytest.approx(hz_ratio_3d(0.9, 0.5), rel=0.03)
+    assert ratio == pytest.approx(theory.rough_ratio(0.9, 0.5), rel=0.03)
 
 
 @pytest.mark.slow
@@ -448,7 +423,7 @@ def test_homogeneous_cooling_ratio_3d_more_cases(e, beta, seeds):
     """16 seeds, measured/theory (s.d. of one gas): 1.0003 (0.74 %), 0.9949 (0.69 %),
     0.9896 (0.75 %), 0.9886 (0.90 %)."""
     ratio = mean_cooling_ratio(3, e, beta, seeds)
-    assert ratio == pytest.approx(hz_ratio_3d(e, beta), rel=0.03)
+    assert ratio == pytest.approx(theory.rough_ratio(e, beta), rel=0.03)
 
 
 @pytest.mark.slow
@@ -465,4 +440,4 @@ def test_homogeneous_cooling_ratio_2d(e, beta, seeds, rel):
     e = 0.85 (+11 %); e = 1, β = 1 gives equipartition, 0.998 ± 0.007 over 8 gases.
     """
     ratio = mean_cooling_ratio(2, e, beta, seeds)
-    assert ratio == pytest.approx(hz_ratio_2d(e, beta), rel=rel)
+    assert ratio == pytest.approx(theory.rough_ratio(e, beta, q=0.5, dim=2), rel=rel)
