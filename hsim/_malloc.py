@@ -9,7 +9,7 @@ allocation. The peak RSS of a run then moved by ~3 MB at N = 10^5 (30 bytes a pa
 changes that allocate nothing more (NumPy's traced peak the same to 0.01 MB). With the
 threshold fixed, every array of 128 KiB or more is a mapping of its own, so the peak RSS is
 the memory in use: 332–333 bytes a particle from N = 10^4 to 10^5 (η = 0.5) instead of
-386–415 (``scripts/bench_edmd.py``'s measure).
+386–415 (``benchmarks/bench_edmd.py``'s measure).
 
 A threshold set by the user (``MALLOC_MMAP_THRESHOLD_``) is left alone, and so is every
 other C library (the call exists on glibc only).

@@ -50,7 +50,7 @@ def wall_time(i, pos, vel, tloc, rad, L, dim):
 
     ``code = 2k`` for the lower wall of axis ``k`` and ``2k + 1`` for the upper one. A sphere already
     touching or past a wall and moving outward hits it at once (``dt = 0``), mirroring the
-    invalid-state rule of pair contacts (REFERENCE.md §1).
+    invalid-state rule of pair contacts (docs/theory.md §1).
     """
     best = np.inf
     code = -1

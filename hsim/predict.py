@@ -2,7 +2,7 @@
 
 All predictions are pure functions of the two particles' stored states ``(x, v, t_local)``. The
 pair time is evaluated from the later of the two local times, whoever asks and whenever, so the
-fast engine and the reference engine produce bit-identical event times (REFERENCE.md §1).
+fast engine and the reference engine produce bit-identical event times (docs/theory.md §1).
 """
 import numpy as np
 from numba import njit
@@ -12,7 +12,7 @@ from .boundary import min_image
 
 @njit(cache=True, _nrt=False)
 def contact_dt(r2, b, v2, s2):
-    """Stable time to contact of two spheres (Bannerman et al. 2014; REFERENCE.md §1).
+    """Stable time to contact of two spheres (Bannerman et al. 2014; docs/theory.md §1).
 
     With ``b = r·v`` and ``c = r² − s²``: no event if ``b ≥ 0`` or ``b² − v²c ≤ 0``; otherwise
     ``dt = c / (−b + sqrt(b² − v² c))``, which does not cancel when ``r² ≈ s²``. Overlapping (or

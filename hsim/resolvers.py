@@ -15,7 +15,7 @@ A kernel must conserve linear momentum and total angular momentum; the engines s
 else (advancing to contact, counters, the virial). Velocity-dependent restitution fits by reading
 ``u·n`` inside the kernel; spin by using ``spin``; sticking gets its own engine hook later.
 
-Built-in models (REFERENCE.md §2):
+Built-in models (docs/theory.md §2):
 
 - ``restitution`` (``RESTITUTION``): smooth spheres, constant ``e``;
 - ``restitution`` with a law (``RESTITUTION_LAW``): smooth spheres, ``e(v_n)`` (power or
@@ -65,7 +65,7 @@ SOLID_DISK = 0.5
 
 @njit(cache=True, inline="always")
 def restitution_kernel(i, j, n, vel, spin, mass, radius, params):
-    """Smooth spheres with normal restitution ``e = params[0]`` (REFERENCE.md §2, review Eq. 3).
+    """Smooth spheres with normal restitution ``e = params[0]`` (docs/theory.md §2, review Eq. 3).
 
     Impulse ``J = (1 + e) μ u_n`` with ``u_n = (v_j − v_i)·n`` and ``μ = m_i m_j/(m_i + m_j)``:
     ``v_i += (J/m_i) n``, ``v_j −= (J/m_j) n``. Energy lost: ``(μ/2)(1 − e²) u_n²``.
@@ -145,7 +145,7 @@ def restitution_law_kernel(i, j, n, vel, spin, mass, radius, params):
 def rough_kernel(i, j, n, vel, spin, mass, radius, params):
     """Rough spinning spheres: Walton's tangential restitution ``β``, optionally Coulomb-capped.
 
-    REFERENCE.md §2 (Walton 1993; Luding et al. 1998; pkdgrav's ``e_t = −β``, Richardson 1994).
+    docs/theory.md §2 (Walton 1993; Luding et al. 1998; pkdgrav's ``e_t = −β``, Richardson 1994).
     With ``n`` from ``i`` to ``j``, ``I = q m R²`` and ``W = R_i ω_i + R_j ω_j``, the relative
     velocity of the contact points is ``u = (v_j − v_i) − W × n``, ``u_n = (u·n) n`` and
     ``u_t = u − u_n``. With ``μ = m_i m_j/(m_i + m_j)`` and ``k = q/(1 + q)`` (``2/7`` for solid
@@ -359,7 +359,7 @@ class VelocityRestitution(Resolver):
 
 
 class Rough(Resolver):
-    """Rough spinning spheres (:func:`rough_kernel`), in one of REFERENCE.md §2's conventions.
+    """Rough spinning spheres (:func:`rough_kernel`), in one of docs/theory.md §2's conventions.
 
     Give exactly one of ``beta`` (Walton: ``u_t' = −β u_t``, ``β ∈ [−1, 1]``, −1 smooth, +1
     perfectly rough), ``e_t`` (pkdgrav: ``u_t' = e_t u_t``, so ``β = −e_t``) or ``mu`` with

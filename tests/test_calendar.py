@@ -1,7 +1,7 @@
 """The calendar event queue (hsim.engine.calendar) against a brute-force minimum.
 
 Whatever the bucket width, the queue must hand out events in exact ``(t, i)`` order, ties to
-the lower index, as the reference engine's sorted queue does (REFERENCE.md §1 on event order).
+the lower index, as the reference engine's sorted queue does (docs/theory.md §1 on event order).
 """
 import numpy as np
 import pytest

@@ -1,6 +1,6 @@
 """Contact prediction (hsim.predict) and the boundary kernels it uses (hsim.boundary).
 
-REFERENCE.md §1: ``dt = (r² − s²)/(−b + sqrt(b² − v²(r² − s²)))`` for ``b = r·v < 0`` and a
+docs/theory.md §1: ``dt = (r² − s²)/(−b + sqrt(b² − v²(r² − s²)))`` for ``b = r·v < 0`` and a
 positive discriminant; overlapping-and-approaching collides now, overlapping-and-receding never,
 and no time is ever negative.
 """

@@ -1,6 +1,6 @@
 """Collision resolvers (hsim.resolvers): the restitution kernel's physics and the user-kernel hook.
 
-REFERENCE.md §2: with ``u = v2 − v1``, ``n`` the unit normal from 1 to 2 and ``μ = m1 m2/M``,
+docs/theory.md §2: with ``u = v2 − v1``, ``n`` the unit normal from 1 to 2 and ``μ = m1 m2/M``,
 ``Δv1 = (1 + e)(m2/M)(u·n) n``, ``Δv2 = −(m1/m2) Δv1``, so ``u·n → −e u·n``, the tangential
 velocities are unchanged and ``ΔE = −(μ/2)(1 − e²)(u·n)²``. Every resolver conserves linear
 momentum and angular momentum about any origin.
@@ -254,7 +254,7 @@ def test_user_kernel_named_in_a_scene_matches_across_engines(make_gas):
     assert sim.collision_log == logs["fast"]
 
 
-# --- rough spheres and velocity-dependent restitution (REFERENCE.md §2) ----------------------
+# --- rough spheres and velocity-dependent restitution (docs/theory.md §2) ----------------------
 #
 # Notation of the rough tests: ``n`` from sphere 0 to sphere 1, ``I = q m R²``, contact-point
 # relative velocity ``u = (v1 − v0) − (R0 ω0 + R1 ω1) × n``, Walton's ``u_t' = −β u_t``.
@@ -373,7 +373,7 @@ def test_rough_spin_changes_are_not_trivially_zero_and_orbital_alone_is_not_cons
 
 
 def reference_pkdgrav(vel, spin, mass, radius, n, e_n, e_t):
-    """REFERENCE.md §2's pkdgrav update, written out literally for solid spheres."""
+    """docs/theory.md §2's pkdgrav update, written out literally for solid spheres."""
     v, w, n3 = pad3(vel), spin.copy(), pad3(n)[0]
     m1, m2 = mass
     big_m = m1 + m2
@@ -412,7 +412,7 @@ def test_rough_kernel_is_the_reference_pkdgrav_update(dim):
 @pytest.mark.parametrize("q", [0.4, 0.5, 2.0 / 3.0])
 def test_rough_contact_velocity_rules_and_energy_loss(dim, q):
     """``u_n' = −e u_n``, ``u_t' = −β u_t``; the energy lost (exactly, from the float states)
-    is ``(μ/2)[(1 − e²) u_n² + q/(1 + q) (1 − β²) |u_t|²]`` (REFERENCE.md §2, 2/7 for q = 2/5),
+    is ``(μ/2)[(1 − e²) u_n² + q/(1 + q) (1 − β²) |u_t|²]`` (docs/theory.md §2, 2/7 for q = 2/5),
     and is what the kernel returns."""
     rng = np.random.default_rng(int(100 * q) + dim)
     for x, vel, spin, mass, radius, n in rough_contacts(dim, 150, seed=90 + dim):
@@ -492,7 +492,7 @@ def test_rough_kernel_in_1d_is_the_smooth_update():
 @pytest.mark.parametrize("dim", [2, 3])
 def test_coulomb_friction_caps_the_tangential_impulse(dim):
     """Walton with friction: ``|P_t| ≤ μ |P_n|``; sticking contacts get ``β0``, sliding ones
-    ``|P_t| = μ |P_n|`` with ``β = −1 + μ (1 + e)(1 + 1/q)|u_n|/|u_t|`` (REFERENCE.md §2)."""
+    ``|P_t| = μ |P_n|`` with ``β = −1 + μ (1 + e)(1 + 1/q)|u_n|/|u_t|`` (docs/theory.md §2)."""
     mu_f, beta0, e, q = 0.3, 0.6, 0.8, 0.4
     resolver = Rough(e, mu=mu_f, beta0=beta0)
     regimes = {"stick": 0, "slide": 0}

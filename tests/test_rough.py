@@ -1,5 +1,5 @@
 """Rough spinning spheres and velocity-dependent restitution through the scene, both engines,
-the diagnostics and a homogeneous cooling gas (REFERENCE.md §2 and §5).
+the diagnostics and a homogeneous cooling gas (docs/theory.md §2 and §5).
 
 The kernels' single-contact physics is in ``test_resolvers.py``. Here: the ``collisions``
 section (conventions, defaults, errors naming the key), spin arrays only for rough models,
@@ -362,7 +362,7 @@ def test_perfectly_rough_elastic_gas_conserves_energy_and_reaches_equipartition(
     assert ratio == pytest.approx(1.0, rel=0.03)  # ... and reached it
 
 
-# --- homogeneous cooling of rough spheres (REFERENCE.md §5) ----------------------------------
+# --- homogeneous cooling of rough spheres (docs/theory.md §5) ----------------------------------
 
 def test_huthmann_zippelius_ratio_limits():
     assert theory.rough_ratio(1.0, 1.0) == pytest.approx(1.0, rel=1e-14)  # equipartition
@@ -411,7 +411,7 @@ def mean_cooling_ratio(dim, e, beta, seeds):
 
 
 def test_homogeneous_cooling_reaches_the_huthmann_zippelius_ratio_3d():
-    """REFERENCE.md §5: within 3 % for β ≥ 0.5 (16 seeds: 0.9833 of the theory, s.d. 0.95 %)."""
+    """docs/theory.md §5: within 3 % for β ≥ 0.5 (16 seeds: 0.9833 of the theory, s.d. 0.95 %)."""
     ratio = mean_cooling_ratio(3, 0.9, 0.5, seeds=10)
     assert ratio == pytest.approx(theory.rough_ratio(0.9, 0.5), rel=0.03)
 
@@ -436,7 +436,7 @@ def test_homogeneous_cooling_ratio_2d(e, beta, seeds, rel):
     At β = 0.5 the approximation itself is off by more than 3 % in 2D: 0.9720 of it with
     N = 4000 at φ = 0.0025 (the same L/ℓ; 12 seeds, s.e. 0.23 %), where 3D gases stay within
     1.7 %; that test failed one realisation in six. It is held to 5 %, a few per cent as
-    REFERENCE.md §5 says, which still fails for a moment of inertia q = 0.4 (−8 %) or
+    docs/theory.md §5 says, which still fails for a moment of inertia q = 0.4 (−8 %) or
     e = 0.85 (+11 %); e = 1, β = 1 gives equipartition, 0.998 ± 0.007 over 8 gases.
     """
     ratio = mean_cooling_ratio(2, e, beta, seeds)

@@ -1,6 +1,6 @@
 """Rigid aggregates: sticking, torque-free spin, contact and bounce, and ballistic growth.
 
-Issue 7, items 2 and 3 (REFERENCE.md §6; Richardson 1995). One concern per module:
+The body engine's physics (docs/theory.md §6; Richardson 1995). One concern per module:
 
 - :mod:`.rotation` — quaternions, the 3×3 symmetric eigenproblem and the torque-free rotor
   (Euler's equations by an exact-sub-flow splitting composed to order 8);

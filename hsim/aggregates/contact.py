@@ -2,7 +2,7 @@
 
 **First contact** (:func:`first_contact`, kernel :func:`first_contact_kernel`). Members of a
 spinning aggregate move on curves, so the earliest root of ``g(t) = min_ij (|x_j(t) − x_i(t)| −
-r_i − r_j)`` is found by conservative advancement (REFERENCE.md §6), which never steps past a
+r_i − r_j)`` is found by conservative advancement (docs/theory.md §6), which never steps past a
 contact of the exact torque-free motion:
 
 1. Bounding spheres (``|b_i| + r_i ≤ ρ`` about each centre of mass) move on straight lines, so
@@ -26,7 +26,7 @@ that do not spin use the exact straight-line formula for every member pair. The 
 ``O(n_1 n_2)`` per step, which suits aggregates of up to a few hundred members; larger ones
 would want a bounding-volume tree per body.
 
-**Bounce** (:func:`bounce`, kernel :func:`bounce_kernel`; REFERENCE.md §6). With the contact point
+**Bounce** (:func:`bounce`, kernel :func:`bounce_kernel`; docs/theory.md §6). With the contact point
 ``P``, the unit normal ``n`` from body 1 to body 2, ``c_i = P − X_i`` and world inverse inertia
 tensors ``I_i⁻¹ = R_i diag(1/I) R_iᵀ``, the contact-point relative velocity is
 ``u = (V_2 + ω_2 × c_2) − (V_1 + ω_1 × c_1)``. An impulse ``J`` on body 2 (``−J`` on body 1)

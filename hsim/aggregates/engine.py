@@ -2,7 +2,7 @@
 
 The moving units are *bodies* (a monomer is a body of one sphere): centre of mass ``X``, velocity
 ``V``, orientation ``q``, angular momentum ``L`` about ``X`` (world), principal moments ``I``,
-mass ``m`` and the bounding radius ``ρ = max_i (|b_i| + r_i)`` about ``X`` (REFERENCE.md §6;
+mass ``m`` and the bounding radius ``ρ = max_i (|b_i| + r_i)`` about ``X`` (docs/theory.md §6;
 :mod:`.rigid` for the conventions). Each body is stored at its own local time ``tloc`` and moves
 torque-free: ``X`` on a straight line, ``q`` by :func:`.rotation.free_rotate`.
 
@@ -563,7 +563,7 @@ def max_member_overlap(pos, rad, owner, box, dim, bc):
 
 @njit(cache=True)
 def body_forces(pos, acc, mass, X, alive, start, cnt, pool_sph, F, T):
-    """Gravity summed over each body's members (REFERENCE.md §7, pkdgrav's rigid aggregates):
+    """Gravity summed over each body's members (docs/theory.md §7, pkdgrav's rigid aggregates):
     ``F_b = Σ_k m_k a_k`` and the torque about the centre of mass
     ``τ_b = Σ_k (x_k − X_b) × m_k a_k``, ``k`` over the members of ``b``. ``pos``, ``acc``:
     ``(N, 3)`` member positions and accelerations by sphere index (bodies synchronised);

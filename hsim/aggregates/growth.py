@@ -1,6 +1,6 @@
 """Growth studies: ballistic particle–cluster (BPCA) and cluster–cluster (BCCA) aggregation.
 
-REFERENCE.md §6. Monomers are spheres of radius ``a`` that stick where they first touch; the
+docs/theory.md §6. Monomers are spheres of radius ``a`` that stick where they first touch; the
 aggregate is rigid. The mass–radius relation ``N = k0 (R_g/a)^D`` defines the fractal dimension
 ``D`` and prefactor ``k0``, with the radius of gyration of the monomer centres
 

@@ -1,7 +1,7 @@
 """Rigid aggregates of member spheres: state, free motion, and sticking (merging).
 
 A :class:`RigidBody` is what two spheres (or aggregates) become when they stick (Richardson 1995,
-Icarus 115, 320; REFERENCE.md §6): a centre of mass ``X`` moving with ``V``, an orientation
+Icarus 115, 320; docs/theory.md §6): a centre of mass ``X`` moving with ``V``, an orientation
 quaternion ``q`` (body → world, body frame = principal frame, :mod:`.rotation`), the angular
 momentum ``L`` about ``X`` in the world frame, the principal moments ``I1 ≤ I2 ≤ I3`` and the
 member spheres' body-frame offsets ``b_i``, radii and masses. A member is at ``X + R(q) b_i`` and

@@ -23,7 +23,7 @@ Every function the loop links in, plain or ``forceinline`` (all but the IR-inlin
 whatever caller compiled it first (numba's flags are inherited when not set), and kept on
 disk: a copy first compiled for a counting caller would carry its counts into every loop that
 inlines it later, in that process or after (the calendar's, so compiled, made a hold loop of
-``scripts/bench_queue.py`` 2.8× slower).
+``benchmarks/bench_queue.py`` 2.8× slower).
 
 Loop arguments (all plain arrays, owned by :class:`hsim.engine.fast.FastEngine`)::
 

@@ -2,7 +2,7 @@
 
 The event loop reads the records of a particle's neighbours, chosen by index; when neighbours
 in space are neighbours in memory, those reads hit cache lines and pages already loaded.
-Measured with ``scripts/bench_order.py`` (elastic, periodic, both variants in one process):
+Measured with ``benchmarks/bench_order.py`` (elastic, periodic, both variants in one process):
 a gas given in random order ran 1.25× (N = 10^5) and 1.45× (10^6) faster at η = 0.4 once
 sorted, 1.06× at η = 0.2 (10^5); and as particles diffuse the order decays, so that at
 N = 10^6, η = 0.4 sorting again every 20 collisions per particle ran 1.07× faster than never

@@ -204,7 +204,7 @@ def choose_skin(rad, L, bc):
     tolerances, so the open and 1D values stay the ones those tests were measured with.)
 
     The minimum image taken at prediction time is the colliding image only while
-    ``2 R_max + 4 skin_max < L/2`` (REFERENCE.md §1 on images); the scene schema refuses boxes
+    ``2 R_max + 4 skin_max < L/2`` (docs/theory.md §1 on images); the scene schema refuses boxes
     below ``L = 8 R_max``, and here the skin is reduced to keep a 10 % margin for the rest.
     """
     rad = np.asarray(rad, float)

@@ -11,7 +11,7 @@ an infinite force, by either method). In 2D the force is the same 1/r² law with
 
 - ``"tree"``: Barnes–Hut octree (quadtree in 2D) with monopole + quadrupole moments and the
   opening criterion ``r > s/θ + δ``, walked per group of particles; see :mod:`hsim.gravity.tree`.
-  Measured RMS relative force errors (``scripts/bench_gravity.py``; 3D, N = 10⁴–10⁶, uniform
+  Measured RMS relative force errors (``benchmarks/bench_gravity.py``; 3D, N = 10⁴–10⁶, uniform
   ball and Plummer sphere): 3e-5–1.5e-4 at θ = 0.3, 1.5–4.5e-4 at θ = 0.5, 0.6–2e-3 at θ = 0.7,
   1.5–7e-3 at θ = 1; about twice that in 2D.
 - ``"direct"``: exact O(N²) summation (:mod:`hsim.gravity.direct`), the reference.
@@ -127,7 +127,7 @@ def build_tree(pos, mass, leaf_size=_tree.LEAF_SIZE, group_size=_tree.GROUP_SIZE
     """The Barnes–Hut :class:`~hsim.gravity.tree.Tree` of ``pos`` ``(N, d)`` with ``mass``.
 
     ``leaf_size``: most particles in a leaf cell; ``group_size``: most particles that share one
-    tree walk. The defaults are the measured optimum (``scripts/bench_gravity.py``).
+    tree walk. The defaults are the measured optimum (``benchmarks/bench_gravity.py``).
     """
     p = _positions(pos)
     m = _masses(mass, p.shape[0])
