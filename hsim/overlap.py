@@ -9,7 +9,8 @@ region) is the linear cell index reduced modulo 2N + 1, so that unrelated cells 
 slot, which costs a few extra distance checks but never misses a pair. Memory is O(N).
 
 It reports the lexicographically first overlapping pair ``(i, j)``, ``i < j``, so the answer
-does not depend on how the cells are laid out, and matches a brute-force double loop.
+does not depend on how the cells are laid out, and matches a brute-force double loop. Spheres
+given the same ``body`` label are members of one rigid body and may overlap each other.
 """
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ __all__ = ["first_overlap"]
 _MAX_CELLS_PER_AXIS = 1 << 40  # keeps cell indices far from int64 overflow
 
 
-def first_overlap(position, radius, box_size=None, tolerance: float = 1e-12):
+def first_overlap(position, radius, box_size=None, tolerance: float = 1e-12, body=None):
     """The first overlapping pair of spheres, or None.
 
     Spheres i and j overlap when their centre distance r is below ``(R_i + R_j)(1 - tolerance)``;
@@ -32,6 +33,8 @@ def first_overlap(position, radius, box_size=None, tolerance: float = 1e-12):
         radius: (N,) radii > 0.
         box_size: (d,) side lengths of a periodic box (minimum image), or None for no images.
         tolerance: relative gap below which a pair counts as overlapping.
+        body: (N,) integer labels, or None; two spheres with the same label are never
+            reported (members of one rigid body may overlap).
 
     Returns:
         ``(i, j, overlap)`` with ``i < j`` the lexicographically first overlapping pair and
@@ -44,7 +47,10 @@ def first_overlap(position, radius, box_size=None, tolerance: float = 1e-12):
     periodic = box_size is not None
     box = (np.asarray(box_size, dtype=np.float64) if periodic
            else np.zeros(position.shape[1], dtype=np.float64))
-    i, j, overlap = _first_overlap(position, radius, box, periodic, tolerance)
+    labelled = body is not None
+    label = (np.ascontiguousarray(body, dtype=np.int64) if labelled
+             else np.zeros(0, dtype=np.int64))
+    i, j, overlap = _first_overlap(position, radius, box, periodic, tolerance, label, labelled)
     return None if i < 0 else (int(i), int(j), float(overlap))
 
 
@@ -129,7 +135,7 @@ def _sort_into_cells(position, low, cell, counts, table_size, strides, exact):
 
 @numba.njit(cache=True)
 def _first_partner(a, position, radius, box, periodic, tolerance, coords, counts, start, order,
-                   table_size, strides, exact):
+                   table_size, strides, exact, label, labelled):
     """For the a-th sphere in cell order: the smallest (original) index j above its own that
     overlaps it, and the overlap (-1 and 0 if none). Arrays are in cell order.
     """
@@ -153,7 +159,7 @@ def _first_partner(a, position, radius, box, periodic, tolerance, coords, counts
             continue
         for b in range(start[s], start[s + 1]):
             j = order[b]
-            if j <= i or (best_j >= 0 and j >= best_j):
+            if j <= i or (best_j >= 0 and j >= best_j) or (labelled and label[b] == label[a]):
                 continue
             r2 = 0.0
             for k in range(d):
@@ -173,7 +179,7 @@ def _first_partner(a, position, radius, box, periodic, tolerance, coords, counts
 
 
 @numba.njit(cache=True)
-def _first_overlap(position, radius, box, periodic, tolerance):
+def _first_overlap(position, radius, box, periodic, tolerance, label, labelled):
     """Kernel of :func:`first_overlap`: ``(i, j, overlap)``, or ``(-1, -1, 0.0)``."""
     n, d = position.shape
     low, cell, counts = _grid(position, 2.0 * radius.max(), box, periodic)
@@ -187,12 +193,14 @@ def _first_overlap(position, radius, box, periodic, tolerance):
                                             exact)
     # Work in cell order, so that the spheres of one cell are contiguous in memory.
     position, radius, coords = position[order], radius[order], coords[order]
+    if labelled:
+        label = label[order]
     partner = np.empty(n, dtype=np.int64)
     overlap = np.empty(n)
     for a in range(n):
         partner[order[a]], overlap[order[a]] = _first_partner(
             a, position, radius, box, periodic, tolerance, coords, counts, start, order,
-            table_size, strides, exact)
+            table_size, strides, exact, label, labelled)
     for i in range(n):
         if partner[i] >= 0:
             return i, partner[i], overlap[i]

@@ -23,6 +23,41 @@ key for key::
 is the same as ``Scene(name="three-ball collapse", dimension=1, box=Box(kind="open"), ...)``,
 or ``load_scene({...})`` with the same dict.
 
+``particles`` may also be a list of groups, concatenated in order (particle ``i`` of group
+``k`` is named ``particles[k].position[i]`` in errors); each group has its own source
+(``position`` + ``velocity``, ``generate`` or ``from``), ``radius`` and ``mass``, and may
+add the keys of the second group (here with ``collisions: {model: stick}``)::
+
+    particles:
+      - generate: {kind: uniform_sphere, n: 500, packing_fraction: 0.4, temperature: 0.0}
+      - position: [[0.0, 0.0, 0.0]]
+        velocity: [[0.0, 0.0, 0.0]]
+        radius: 1.0
+        offset: [20.0, 0.0, 0.0]       # added to every position of the group
+        bulk_velocity: [-1.0, 0.0, 0.0]  # added to every velocity of the group
+        spin: [0.0, 0.0, 0.5]          # 3D: a 3-vector, or one per particle; 2D: a number
+                                       # (about z), or one per particle; none in 1D
+        body: 1                        # one rigid body of the group (stick, aggregate_bounce)
+
+- ``spin`` is refused for models that would ignore it: smooth spheres (``elastic``,
+  ``restitution``) never use or change spin. ``rough`` spins by friction, ``merge`` keeps the
+  pair's angular momentum in the merged sphere's spin, ``stick``/``aggregate_bounce`` turn
+  bodies, and a ``user`` kernel receives the spin array.
+- ``body`` is for ``stick`` and ``aggregate_bounce`` only, one id per group, distinct across
+  groups; particles of a group without ``body`` are each a body of their own. Members of one
+  body may overlap. The group's ``spin`` is then the body's angular velocity (one value): the
+  members turn rigidly about the group's centre of mass.
+- Overlaps are checked across groups: ``particles[1].position[3]: got [...]; expected no
+  overlapping spheres, but it overlaps particles[0] particle 17 at [...] by ...``.
+- A ``random_gas`` fills its whole box and sets its size, so it must be the only group;
+  ``uniform_sphere`` clouds (open box), explicit and ``from`` groups combine freely, and in a
+  bounded box every sphere of every group must lie inside the walls (periodic: positions
+  are wrapped).
+
+Every optional top-level key (``name``, ``engine``, ``box``, ``collisions``, ``output``,
+``collapse``, ``gravity``) may be ``null``, in YAML or as an override (``collapse=null``): the
+same as leaving it out, i.e. its default (or none).
+
 Three stages, each raising :class:`~hsim.errors.SceneError` with the offending key path:
 
 1. ``load_scene(source, overrides)`` reads YAML (or takes a dict), applies ``key.path=value``
@@ -36,9 +71,10 @@ Three stages, each raising :class:`~hsim.errors.SceneError` with the offending k
    - ``collisions.inertia_factor`` of the rough model defaults to 2/5 in 3D, 1/2 in 2D;
    - ``output.checkpoint_every`` defaults to ``run.until / 10`` (``10 * every`` without until).
 
-2. ``build_particles(scene)`` makes the arrays (generating or reading them if asked) and checks
-   them before anything runs: shapes, lengths, positive finite radii and masses, spheres inside
-   walls, no overlaps. Periodic positions are wrapped into ``[0, L)``.
+2. ``build_particles(scene)`` makes the arrays (generating or reading them if asked), group by
+   group, and checks them before anything runs: shapes, lengths, positive finite radii and
+   masses, spheres inside walls, no overlaps. Periodic positions are wrapped into ``[0, L)``.
+   :class:`ParticleData` also carries ``spin`` ((N, 3) or None) and ``body`` ((N,) or None).
 
    Limits of double precision and memory are refused as errors of the key that sets them:
    coordinates and box sides beyond :data:`MAX_EXTENT` smallest diameters, speed components
@@ -72,7 +108,8 @@ from .limits import (BYTES_PER_PARTICLE, MAX_EXTENT, MAX_SPEED, MIN_SPEED,
                      check_box_holds_spheres, check_generate, check_periodic_box, max_particles)
 from .load import _KEY_PATH, apply_overrides, load_scene, read_yaml_mapping
 from .schema import (DEFAULT_MASS, DEFAULT_RADIUS, Box, Collapse, Generate, Gravity, GravityStep,
-                     Output, Particles, PositiveFloat, Rows, Run, Scene, collapse_by_default)
+                     OPTIONAL_SECTIONS, Output, ParticleGroups, Particles, PositiveFloat, Rows,
+                     Run, Scene, collapse_by_default)
 from .section import _Section
 
 __all__ = [

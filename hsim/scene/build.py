@@ -1,14 +1,16 @@
 """The scene's particle arrays, made (generated, read or taken as given) and checked.
 
-:func:`build_particles` turns a validated scene's ``particles`` section into
-:class:`ParticleData`: explicit ``position``/``velocity``, a generated gas or cloud
-(:mod:`hsim.generate`), or the last frame of an H5MD file (``from``). The arrays are checked
-before anything runs: shapes and lengths, finite positive radii and masses, representable
-coordinates and speeds (:mod:`hsim.scene.limits`), spheres inside walls and no overlaps.
+:func:`build_particles` turns a validated scene's ``particles`` (one group or a list of them)
+into :class:`ParticleData`: per group explicit ``position``/``velocity``, a generated gas or
+cloud (:mod:`hsim.generate`), or the last frame of an H5MD file (``from``), moved by the
+group's ``offset`` and ``bulk_velocity``, with its ``spin`` and ``body``; the groups are
+concatenated in order. The arrays are checked before anything runs: shapes and lengths,
+finite positive radii and masses, representable coordinates and speeds
+(:mod:`hsim.scene.limits`), spheres inside walls and no overlaps, across groups too.
 """
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -22,14 +24,15 @@ from .errors import counted
 from .limits import MAX_EXTENT, MAX_SPEED, check_periodic_box
 
 if TYPE_CHECKING:
-    from .schema import Scene
+    from .schema import Particles, Scene
 
 _OVERLAP_TOLERANCE = 1e-12  # relative gap below which two spheres overlap
 
 
 @dataclass(frozen=True)
 class ParticleData:
-    """Checked initial particle arrays, ready for an engine.
+    """Checked initial particle arrays, ready for an engine: the scene's groups concatenated
+    in order.
 
     Attributes:
         position: (N, d) float64, C-contiguous; periodic positions lie in ``[0, L)``.
@@ -37,6 +40,11 @@ class ParticleData:
         radius: (N,) float64, all > 0.
         mass: (N,) float64, all > 0.
         box_size: (d,) float64 side lengths, or None for an open box.
+        spin: (N, 3) float64 angular velocities (2D: ``(0, 0, ω_z)``), zeros for particles of
+            groups without ``spin``; None when no group gives one.
+        body: (N,) int64 rigid-body ids: a group's ``body``, and for the particles of groups
+            without one a fresh id each (above every given id; a particle with no body is a
+            body of its own); None when no group gives one.
     """
 
     position: np.ndarray
@@ -44,6 +52,8 @@ class ParticleData:
     radius: np.ndarray
     mass: np.ndarray
     box_size: np.ndarray | None
+    spin: np.ndarray | None = None
+    body: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -56,41 +66,145 @@ class ParticleData:
         return self.position.shape[1]
 
 
+@dataclass
+class _Group:
+    """One group's checked arrays, before the checks of the combined particles."""
+
+    key: str
+    position: np.ndarray
+    velocity: np.ndarray
+    radius: np.ndarray
+    mass: np.ndarray
+    spin: np.ndarray | None
+
+
 def build_particles(scene: Scene) -> ParticleData:
     """The scene's particle arrays, checked before anything runs.
 
-    Generates (``generate``) or reads (``from``) the particles if the scene asks, then checks
-    shapes and lengths, finite positive radii and masses, spheres inside walls and overlaps
-    (touching is fine; a gap below ``-1e-12 (R_i + R_j)`` is not). Periodic positions are
-    wrapped into ``[0, L)``.
+    Each group is generated (``generate``), read (``from``) or taken as given, checked for
+    shapes and lengths and finite positive radii and masses, then moved: ``offset`` added to
+    its positions, ``bulk_velocity`` to its velocities. ``spin`` sets its angular velocities;
+    in a group with a ``body`` it is the body's angular velocity ω, so every member also gets
+    the rigid velocity ``ω × (x − x_cm)`` about the group's centre of mass ``x_cm``: the body's
+    momentum ``Σ m v`` and angular momentum ``Σ m (x − x_cm) × v + Σ q m R² ω`` are then
+    exactly ``M v_cm`` and ``I ω`` (docs/theory.md §6). The groups are concatenated in order
+    and checked together: representable coordinates and speeds, spheres inside walls, and no
+    overlaps (touching is fine; a gap below ``-1e-12 (R_i + R_j)`` is not; members of one
+    body may overlap). Periodic positions are wrapped into ``[0, L)``.
 
     Raises:
-        SceneError: naming the offending key path, e.g. ``particles.position[7]``.
+        SceneError: naming the offending key path, e.g. ``particles.position[7]`` or
+            ``particles[1].position[3]``.
     """
-    d = scene.dimension
-    position, velocity, radius, mass = _source_arrays(scene)
-    position = _rows("particles.position", position, d)
-    velocity = _rows("particles.velocity", velocity, d)
-    n = len(position)
-    if len(velocity) != n:
-        raise SceneError("particles.velocity", velocity.tolist(),
-                         f"{n} rows, one per row of particles.position (got {len(velocity)})")
-    radius = _per_particle("particles.radius", radius, n)
-    mass = _per_particle("particles.mass", mass, n)
-    _check_representable(position, velocity, radius)
+    groups = [_group_arrays(scene, k, group) for k, group in enumerate(scene.groups)]
+    keys = [g.key for g in groups]
+    starts = np.cumsum([0] + [len(g.position) for g in groups])
+    if len(groups) == 1:
+        g = groups[0]
+        position, velocity, radius, mass = g.position, g.velocity, g.radius, g.mass
+    else:
+        position, velocity, radius, mass = (
+            np.ascontiguousarray(np.concatenate([getattr(g, name) for g in groups]))
+            for name in ("position", "velocity", "radius", "mass"))
+    spin = _spins(groups)
+    body = _bodies(scene, starts)
+
+    def where(i: int) -> tuple[str, int]:
+        k = int(np.searchsorted(starts, i, side="right")) - 1
+        return keys[k], i - int(starts[k])
+
+    _check_representable(position, velocity, radius, where)
     box = None if scene.box.kind == "open" else np.array(scene.box.size, dtype=np.float64)
     if scene.box.kind == "periodic":
         check_periodic_box(box, float(radius.max()), scene.engine)
         position = np.ascontiguousarray(wrap_periodic(position, box))
     elif scene.box.kind == "walls":
-        _check_inside_walls(position, radius, box)
-    _check_no_overlap(position, radius, box if scene.box.kind == "periodic" else None)
-    return ParticleData(position, velocity, radius, mass, box)
+        _check_inside_walls(position, radius, box, where)
+    _check_no_overlap(position, radius, box if scene.box.kind == "periodic" else None, body,
+                      where)
+    return ParticleData(position, velocity, radius, mass, box, spin, body)
 
 
-def _source_arrays(scene: Scene) -> tuple[Any, Any, Any, Any]:
-    """Raw position, velocity, radius and mass from the scene's particle source."""
-    particles = scene.particles
+def _group_arrays(scene: Scene, index: int, group: Particles) -> _Group:
+    """One group's arrays from its source, checked, with its offset, bulk velocity and spin."""
+    d, key = scene.dimension, scene.group_key(index)
+    try:
+        position, velocity, radius, mass = _source_arrays(scene, group)
+    except SceneError as err:  # the generator names the keys of a single group
+        if key == "particles" or not err.path.startswith("particles."):
+            raise
+        raise SceneError(key + err.path[len("particles"):], err.value, err.expected) from None
+    position = _rows(f"{key}.position", position, d)
+    velocity = _rows(f"{key}.velocity", velocity, d)
+    n = len(position)
+    if len(velocity) != n:
+        raise SceneError(f"{key}.velocity", velocity.tolist(),
+                         f"{n} rows, one per row of {key}.position (got {len(velocity)})")
+    radius = _per_particle(f"{key}.radius", radius, n)
+    mass = _per_particle(f"{key}.mass", mass, n)
+    if group.offset is not None:
+        position = position + np.array(group.offset, dtype=np.float64)
+    if group.bulk_velocity is not None:
+        velocity = velocity + np.array(group.bulk_velocity, dtype=np.float64)
+    spin = None if group.spin is None else _spin_rows(f"{key}.spin", group.spin, n, d)
+    if spin is not None and group.body is not None:
+        velocity = velocity + _rigid_velocity(position, mass, spin[0], d)
+    return _Group(key, position, velocity, radius, mass, spin)
+
+
+def _spin_rows(path: str, value: Any, n: int, d: int) -> np.ndarray:
+    """An (n, 3) float64 array from one angular velocity or one per particle (the form for
+    the dimension is checked by the schema: 3-vectors in 3D, numbers about z in 2D)."""
+    array = np.array(value, dtype=np.float64)
+    one = array.ndim == (1 if d == 3 else 0)
+    if not one and len(array) != n:
+        form = "3-vector" if d == 3 else "number (the spin about z)"
+        raise SceneError(path, value, f"one {form} for the group, or one per particle "
+                                      f"({n} of them, got {len(array)})")
+    spin = np.zeros((n, 3))
+    if d == 3:
+        spin[:] = array
+    else:
+        spin[:, 2] = array
+    return spin
+
+
+def _rigid_velocity(position: np.ndarray, mass: np.ndarray, omega: np.ndarray,
+                    d: int) -> np.ndarray:
+    """``ω × (x − x_cm)`` for every member of a body turning at ω about its centre of mass."""
+    r = position - (mass[:, None] * position).sum(axis=0) / mass.sum()
+    if d == 2:
+        return np.stack([-omega[2] * r[:, 1], omega[2] * r[:, 0]], axis=1)
+    return np.cross(omega, r)
+
+
+def _spins(groups: list[_Group]) -> np.ndarray | None:
+    """The concatenated spins, zeros where a group gave none; None if no group gave any."""
+    if all(g.spin is None for g in groups):
+        return None
+    return np.ascontiguousarray(np.concatenate(
+        [np.zeros((len(g.position), 3)) if g.spin is None else g.spin for g in groups]))
+
+
+def _bodies(scene: Scene, starts: np.ndarray) -> np.ndarray | None:
+    """Body ids: each group's ``body``, and a fresh id per particle of the other groups."""
+    given = [g.body for g in scene.groups]
+    if all(b is None for b in given):
+        return None
+    body = np.empty(int(starts[-1]), dtype=np.int64)
+    fresh = max(b for b in given if b is not None) + 1
+    for k, b in enumerate(given):
+        lo, hi = int(starts[k]), int(starts[k + 1])
+        if b is None:
+            body[lo:hi] = np.arange(fresh, fresh + hi - lo)
+            fresh += hi - lo
+        else:
+            body[lo:hi] = b
+    return body
+
+
+def _source_arrays(scene: Scene, particles: Particles) -> tuple[Any, Any, Any, Any]:
+    """Raw position, velocity, radius and mass from a group's particle source."""
     if particles.generate is not None and particles.generate.kind == "uniform_sphere":
         g = particles.generate
         position, velocity = uniform_sphere(g.n, g.packing_fraction, g.temperature,
@@ -156,26 +270,34 @@ def _per_particle(path: str, value: Any, n: int) -> np.ndarray:
     return array
 
 
-def _check_representable(position: np.ndarray, velocity: np.ndarray, radius: np.ndarray) -> None:
+Where = Callable[[int], tuple[str, int]]
+"""Maps a particle's index in the combined arrays to its group's key and its index there."""
+
+
+def _check_representable(position: np.ndarray, velocity: np.ndarray, radius: np.ndarray,
+                         where: Where) -> None:
     """Coordinates within :data:`MAX_EXTENT` smallest diameters of the origin and speed
     components below :data:`MAX_SPEED`, so that contacts and ``|v|²`` stay resolvable."""
     reach = MAX_EXTENT * 2.0 * float(radius.min())
     bad = np.flatnonzero((np.abs(position) > reach).any(axis=1))
     if bad.size:
         i = int(bad[0])
-        raise SceneError(f"particles.position[{i}]", position[i].tolist(),
+        key, local = where(i)
+        raise SceneError(f"{key}.position[{local}]", position[i].tolist(),
                          f"coordinates within {MAX_EXTENT:g} diameters of the smallest sphere "
                          f"of the origin (|x| <= {reach:g}): beyond that double precision no "
                          "longer resolves a contact")
     bad = np.flatnonzero((np.abs(velocity) > MAX_SPEED).any(axis=1))
     if bad.size:
         i = int(bad[0])
-        raise SceneError(f"particles.velocity[{i}]", velocity[i].tolist(),
+        key, local = where(i)
+        raise SceneError(f"{key}.velocity[{local}]", velocity[i].tolist(),
                          f"components of magnitude at most {MAX_SPEED:g} (squared speeds and "
                          "their sums must stay finite)")
 
 
-def _check_inside_walls(position: np.ndarray, radius: np.ndarray, box: np.ndarray) -> None:
+def _check_inside_walls(position: np.ndarray, radius: np.ndarray, box: np.ndarray,
+                        where: Where) -> None:
     """Every sphere must lie inside the walls: ``R <= x <= L - R`` on every axis.
 
     Like overlaps, a sphere past a wall by round-off (``1e-12 R``) is accepted: the engines
@@ -186,18 +308,26 @@ def _check_inside_walls(position: np.ndarray, radius: np.ndarray, box: np.ndarra
     bad = np.flatnonzero(((position - r < -slack) | (position + r > box + slack)).any(axis=1))
     if bad.size:
         i = int(bad[0])
-        raise SceneError(f"particles.position[{i}]", position[i].tolist(),
+        key, local = where(i)
+        raise SceneError(f"{key}.position[{local}]", position[i].tolist(),
                          f"a sphere inside the walls: {radius[i]:g} <= x <= L - {radius[i]:g} "
                          f"on every axis for radius {radius[i]:g} and box.size {box.tolist()}")
 
 
-def _check_no_overlap(position: np.ndarray, radius: np.ndarray, box: np.ndarray | None) -> None:
-    """No two spheres may overlap (minimum image in a periodic box)."""
-    found = first_overlap(position, radius, box, tolerance=_OVERLAP_TOLERANCE)
-    if found is not None:
-        i, j, overlap = found
-        raise SceneError(
-            f"particles.position[{i}]", position[i].tolist(),
-            f"no overlapping spheres, but sphere {i} overlaps sphere {j} at "
-            f"{position[j].tolist()} by {overlap:.6g} (contact distance "
-            f"{radius[i] + radius[j]:.6g})")
+def _check_no_overlap(position: np.ndarray, radius: np.ndarray, box: np.ndarray | None,
+                      body: np.ndarray | None, where: Where) -> None:
+    """No two spheres may overlap (minimum image in a periodic box), unless they are members
+    of one body. Named by the later sphere, with its partner's group if that is another."""
+    found = first_overlap(position, radius, box, tolerance=_OVERLAP_TOLERANCE, body=body)
+    if found is None:
+        return
+    i, j, overlap = found
+    (key_i, local_i), (key_j, local_j) = where(i), where(j)
+    contact = f"by {overlap:.6g} (contact distance {radius[i] + radius[j]:.6g})"
+    if key_i == key_j:
+        raise SceneError(f"{key_i}.position[{local_i}]", position[i].tolist(),
+                         f"no overlapping spheres, but sphere {local_i} overlaps sphere "
+                         f"{local_j} at {position[j].tolist()} {contact}")
+    raise SceneError(f"{key_j}.position[{local_j}]", position[j].tolist(),
+                     f"no overlapping spheres, but it overlaps {key_i} particle {local_i} at "
+                     f"{position[i].tolist()} {contact}")

@@ -26,13 +26,13 @@ def active_components(scene: Scene) -> dict[str, str]:
     return {
         "dimension": str(scene.dimension),
         "engine": scene.engine,
-        "particles": _describe_particles(scene.particles),
+        "particles": _describe_groups(scene),
         "boundary": _describe_boundary(box),
         "walls": f"on (e={box.e:g})" if box.kind == "walls" else "off",
         "collisions": _describe_collisions(scene.collisions),
         "collapse": _describe_collapse(scene.collapse),
         "gravity": _describe_gravity(scene.gravity),
-        "spin": _describe_spin(scene.collisions),
+        "spin": _describe_spin(scene),
         "run": _describe_run(scene.run),
         "output": "off (no trajectory file)" if out is None else
                   f"{out.path} (frame every {out.every:g}, checkpoint every "
@@ -40,14 +40,40 @@ def active_components(scene: Scene) -> dict[str, str]:
     }
 
 
-def _describe_particles(particles: Particles) -> str:
+def _describe_groups(scene: Scene) -> str:
+    groups = scene.groups
+    if not isinstance(scene.particles, list):
+        return _describe_particles(groups[0], scene.dimension)
+    parts = "; ".join(f"[{k}] {_describe_particles(g, scene.dimension)}"
+                      for k, g in enumerate(groups))
+    return f"{len(groups)} groups: {parts}"
+
+
+def _describe_particles(particles: Particles, d: int) -> str:
     if particles.generate is not None:
         g = particles.generate
-        return (f"random_gas n={g.n} packing_fraction={g.packing_fraction:g} "
+        text = (f"{g.kind} n={g.n} packing_fraction={g.packing_fraction:g} "
                 f"temperature={g.temperature:g} seed={g.seed}")
-    if particles.from_ is not None:
-        return f"from {particles.from_} (last frame)"
-    return f"{len(particles.position)} explicit"
+    elif particles.from_ is not None:
+        text = f"from {particles.from_} (last frame)"
+    else:
+        text = f"{len(particles.position)} explicit"
+    if particles.offset is not None:
+        text += f", offset {_vector(particles.offset)}"
+    if particles.bulk_velocity is not None:
+        text += f", bulk velocity {_vector(particles.bulk_velocity)}"
+    if particles.spin is not None:
+        spin = particles.spin
+        per_particle = isinstance(spin, list) and (d == 2 or bool(spin) and isinstance(spin[0], list))
+        text += (", spin per particle" if per_particle
+                 else f", spin {spin:g}" if isinstance(spin, float) else f", spin {_vector(spin)}")
+    if particles.body is not None:
+        text += f", body {particles.body}"
+    return text
+
+
+def _vector(values: list[float]) -> str:
+    return "[" + ", ".join(f"{v:g}" for v in values) + "]"
 
 
 def _describe_boundary(box: Box) -> str:
@@ -94,11 +120,20 @@ def _describe_collisions(collisions: Elastic | Restitution | Rough | UserCollisi
     return "elastic"
 
 
-def _describe_spin(collisions: Elastic | Restitution | Rough | UserCollision) -> str:
+def _describe_spin(scene: Scene) -> str:
+    collisions = scene.collisions
+    given = any(g.spin is not None for g in scene.groups)
+    bodies = sum(g.body is not None for g in scene.groups)
     if isinstance(collisions, (Rough, Merge)):
-        return f"on (N x 3 angular velocities, I = {collisions.inertia_factor:g} m R²)"
+        initial = ", initial spins from particles.spin" if given else ""
+        return (f"on (N x 3 angular velocities, I = {collisions.inertia_factor:g} m R²"
+                f"{initial})")
     if isinstance(collisions, (Stick, AggregateBounce)):
-        return "on (per body: orientation, angular momentum, inertia tensor)"
+        initial = f", {bodies} initial bodies from particles.body" if bodies else ""
+        initial += ", initial spins from particles.spin" if given else ""
+        return f"on (per body: orientation, angular momentum, inertia tensor{initial})"
+    if isinstance(collisions, UserCollision) and given:
+        return "on (N x 3 angular velocities from particles.spin, passed to the user kernel)"
     return "off (no spin arrays)"
 
 

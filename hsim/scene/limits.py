@@ -17,7 +17,7 @@ from hsim.errors import SceneError
 from hsim.generate import resolve_box
 
 if TYPE_CHECKING:
-    from .schema import Generate, Particles
+    from .schema import Generate
 
 _MIN_IMAGE_FACTOR = {"fast": 4.0, "reference": 2.0}  # periodic L must exceed this times max(2R)
 
@@ -32,25 +32,28 @@ MAX_EXTENT = 1e12
 resolves ``1e12 σ`` to ``~1e-4 σ``, beyond which contacts are no longer resolved."""
 
 
-def check_generate(generate: Generate, radius: float, mass: float) -> None:
+def check_generate(generate: Generate, radius: float, mass: float,
+                   where: str = "particles") -> None:
     """Refuse generated gases that cannot fit in memory or whose speeds leave double precision.
 
     - ``n`` must fit the engines' int32 particle indices and, at about
       :data:`BYTES_PER_PARTICLE` each, this machine's physical memory;
     - the thermal speed ``√(T/m)`` must lie in ``[1e-150, 1e150]``, so that squared speeds and
       their sums neither overflow nor underflow (prediction needs ``|v|²``; docs/theory.md §1).
+
+    ``where`` is the key of the particle group (``particles`` or ``particles[k]``).
     """
     limit = max_particles()
     if generate.n > limit:
-        raise SceneError("particles.generate.n", generate.n,
+        raise SceneError(f"{where}.generate.n", generate.n,
                          f"at most {limit} particles: about {BYTES_PER_PARTICLE} bytes each must "
                          f"fit this machine's memory and the engines' int32 particle indices")
     if generate.temperature > 0:
         speed = math.sqrt(generate.temperature) / math.sqrt(mass)
         if not MIN_SPEED <= speed <= MAX_SPEED:
-            raise SceneError("particles.generate.temperature", generate.temperature,
+            raise SceneError(f"{where}.generate.temperature", generate.temperature,
                              f"a temperature whose thermal speed √(T/m) lies in [{MIN_SPEED:g}, "
-                             f"{MAX_SPEED:g}] for particles.mass {mass!r} (got {speed:.3g}): "
+                             f"{MAX_SPEED:g}] for {where}.mass {mass!r} (got {speed:.3g}): "
                              "squared speeds must stay normal double-precision numbers")
 
 
@@ -64,32 +67,35 @@ def max_particles() -> int:
     return min(limit, memory // BYTES_PER_PARTICLE)
 
 
-def generated_box(generate: Generate, radius: float, d: int, size) -> np.ndarray:
+def generated_box(generate: Generate, radius: float, d: int, size,
+                  where: str = "particles") -> np.ndarray:
     """``resolve_box`` for a generated gas, with its overflow, underflow and extent named."""
     try:
         box = resolve_box(generate.n, generate.packing_fraction, radius, d, size)
     except OverflowError:
         box = np.full(d, np.inf)
     if not np.all(np.isfinite(box) & (box > 0)):
-        raise SceneError("particles.radius", radius,
+        raise SceneError(f"{where}.radius", radius,
                          f"a radius whose box side (n·v_d·R^d/φ)^(1/d) is a finite positive "
                          f"number (got {np.asarray(box).tolist()})")
     if float(box.max()) > MAX_EXTENT * 2.0 * radius:
-        raise SceneError("particles.generate.packing_fraction", generate.packing_fraction,
+        raise SceneError(f"{where}.generate.packing_fraction", generate.packing_fraction,
                          f"a packing fraction whose box is at most {MAX_EXTENT:g} diameters "
                          f"wide (got {float(box.max()) / (2 * radius):.3g}): beyond that double "
                          "precision no longer resolves a contact")
     return box
 
 
-def check_box_holds_spheres(size, kind: str, particles: Particles, engine: str) -> None:
+def check_box_holds_spheres(size, kind: str, largest: float | None, smallest: float | None,
+                            engine: str) -> None:
     """A bounded box must hold its largest sphere (periodic: see :func:`check_periodic_box`) and
-    be at most :data:`MAX_EXTENT` diameters of the smallest sphere wide."""
-    radius = particles.radius
-    if radius is None:  # radii in a file: checked with the arrays
+    be at most :data:`MAX_EXTENT` diameters of the smallest sphere wide.
+
+    ``largest`` and ``smallest`` are the extreme radii the scene states (None when all radii
+    are in files: those are checked with the arrays).
+    """
+    if largest is None:
         return
-    largest = max(radius) if isinstance(radius, list) else radius
-    smallest = min(radius) if isinstance(radius, list) else radius
     if kind == "periodic":
         check_periodic_box(size, largest, engine)
     elif min(size) < 2.0 * largest:

@@ -1,23 +1,25 @@
 """The scene's schema: one pydantic model per section, and the rules across sections.
 
-A :class:`Scene` holds a :class:`Box`, :class:`Particles` (explicit, :class:`Generate` or
-``from`` a file), a ``collisions`` member (:mod:`hsim.scene.collisions`), :class:`Run`, an
-optional :class:`Output`, :class:`Collapse` and an optional :class:`Gravity`. Validating a
-scene also resolves the defaults that depend on other sections (the generated box, the wall
-restitution, the rough model's inertia factor, collapse detection, the checkpoint interval),
-so the scene is final once built.
+A :class:`Scene` holds a :class:`Box`, :class:`Particles` (one group or a list of groups, each
+explicit, :class:`Generate` or ``from`` a file), a ``collisions`` member
+(:mod:`hsim.scene.collisions`), :class:`Run`, an optional :class:`Output`, :class:`Collapse`
+and an optional :class:`Gravity`. Validating a scene also resolves the defaults that depend on
+other sections (the generated box, the wall restitution, the rough model's inertia factor,
+collapse detection, the checkpoint interval), so the scene is final once built. Every optional
+top-level key (:data:`OPTIONAL_SECTIONS`) set to ``null`` is the same as absent.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, Field, model_validator
+from pydantic import BaseModel, Discriminator, Field, Tag, model_validator
 
 from hsim.errors import MISSING, SceneError
 
-from .collisions import (AggregateBounce, Collisions, Elastic, Merge, Stick, resolve_collisions,
-                         restitution_of)
+from .collisions import (AggregateBounce, Collisions, Elastic, Merge, Rough, Stick, UserCollision,
+                         resolve_collisions, restitution_of)
 from .errors import counted
 from .limits import check_box_holds_spheres, check_generate, check_periodic_box, generated_box
 from .section import _resolve, _Section
@@ -72,9 +74,20 @@ class Generate(_Section):
                       description="a whole number of collisions per particle in [0, 10000]")
 
 
+_SPIN_WORDS = ("an angular velocity for the group or a list of one per particle: in 3D a "
+               "3-vector [wx, wy, wz], in 2D a number (the spin about z)")
+
+
 class Particles(_Section):
-    """Initial particles from exactly one source: ``position`` + ``velocity``, ``generate`` or
-    ``from`` (the last frame of an H5MD file, radii and masses included).
+    """One group of initial particles, from exactly one source: ``position`` + ``velocity``,
+    ``generate`` or ``from`` (the last frame of an H5MD file, radii and masses included).
+
+    ``particles`` is one such mapping or a list of them (groups, concatenated in order). Each
+    group may move its particles: ``offset`` is added to every position, ``bulk_velocity`` to
+    every velocity. ``spin`` gives angular velocities (one for the group, or one per particle:
+    3-vectors in 3D, numbers about z in 2D, none in 1D). ``body`` puts the whole group into one
+    rigid body of that id (``stick``/``aggregate_bounce``); the group's ``spin`` is then the
+    body's: it turns rigidly about the group's centre of mass (:func:`build_particles`).
     """
 
     position: Rows | None = Field(None, description="a list of N rows of `dimension` numbers")
@@ -87,6 +100,13 @@ class Particles(_Section):
         None, description="a mapping such as {n: 1000, packing_fraction: 0.3, temperature: 1.0}")
     from_: str | None = Field(None, alias="from", min_length=1,
                               description="the path of an H5MD file")
+    offset: list[float] | None = Field(
+        None, description="a list of `dimension` numbers added to every position of the group")
+    bulk_velocity: list[float] | None = Field(
+        None, description="a list of `dimension` numbers added to every velocity of the group")
+    spin: float | list[float] | Rows | None = Field(None, description=_SPIN_WORDS)
+    body: int | None = Field(None, ge=0, description="a whole number >= 0: the id of the rigid "
+                                                     "body the group's particles form")
 
     @model_validator(mode="after")
     def _one_source(self) -> Particles:
@@ -114,6 +134,10 @@ class Particles(_Section):
                 self._reject_lists_beside_generate()
             _resolve(self, radius=DEFAULT_RADIUS if self.radius is None else self.radius,
                      mass=DEFAULT_MASS if self.mass is None else self.mass)
+        if self.body is not None and isinstance(self.spin, list) and self.spin \
+                and isinstance(self.spin[0], list):
+            raise SceneError("spin", self.spin, "one angular velocity for the group beside body "
+                                                "(a rigid body turns as one)")
         return self
 
     def _reject_beside(self, source: str, why: str) -> None:
@@ -132,6 +156,45 @@ class Particles(_Section):
         if self.radius is None:
             return None
         return max(self.radius) if isinstance(self.radius, list) else self.radius
+
+    def min_radius(self) -> float | None:
+        """The smallest radius, or None when the radii are in a file."""
+        if self.radius is None:
+            return None
+        return min(self.radius) if isinstance(self.radius, list) else self.radius
+
+    def check_dimension(self, where: str, d: int) -> None:
+        """``offset``, ``bulk_velocity`` and the form of ``spin`` against the dimension
+        (the number of per-particle spins is checked with the arrays)."""
+        for key in ("offset", "bulk_velocity"):
+            value = getattr(self, key)
+            if value is not None and len(value) != d:
+                raise SceneError(f"{where}.{key}", value,
+                                 f"a list of {counted(d, 'number')} (dimension: {d})")
+        spin = self.spin
+        if spin is None:
+            return
+        if d == 1:
+            raise SceneError(f"{where}.spin", spin,
+                             "no spin in 1D (a sphere on a line has no plane to turn in)")
+        rows = isinstance(spin, list) and bool(spin) and isinstance(spin[0], list)
+        if d == 2 and rows:
+            raise SceneError(f"{where}.spin[0]", spin[0],
+                             "a number in 2D: the spin about z (spin is a number for the group, "
+                             "or a list of one number per particle)")
+        if d == 3 and not rows:
+            if not isinstance(spin, list):
+                raise SceneError(f"{where}.spin", spin,
+                                 "a 3-vector [wx, wy, wz] in 3D (or a list of one per particle)")
+            if len(spin) != 3:
+                raise SceneError(f"{where}.spin", spin,
+                                 f"a 3-vector [wx, wy, wz] in 3D (got {len(spin)} numbers), or "
+                                 "a list of one 3-vector per particle")
+        if d == 3 and rows:
+            bad = next((i for i, row in enumerate(spin) if len(row) != 3), None)
+            if bad is not None:
+                raise SceneError(f"{where}.spin[{bad}]", spin[bad],
+                                 "a 3-vector [wx, wy, wz] per particle in 3D")
 
 
 def _field_name(key: str) -> str:
@@ -243,6 +306,26 @@ def collapse_by_default(collisions: Any) -> bool:
 # --- scene -------------------------------------------------------------------------------
 
 
+def _groups_tag(value: Any) -> str:
+    """A list of groups goes to the list member, anything else to the single group.
+
+    (The tags are not identifiers, so error locations never read them as keys.)
+    """
+    return "list-of-groups" if isinstance(value, list) else "one-group"
+
+
+ParticleGroups = Annotated[Annotated[Particles, Tag("one-group")]
+                           | Annotated[list[Particles], Tag("list-of-groups")],
+                           Discriminator(_groups_tag)]
+"""``particles``: one group (a mapping) or a list of groups."""
+
+OPTIONAL_SECTIONS = ("name", "engine", "box", "collisions", "output", "collapse", "gravity")
+"""Top-level keys that may be absent; ``null`` means the same: the default (or none)."""
+
+_SPIN_MODELS = (Rough, Merge, Stick, AggregateBounce, UserCollision)
+_BODY_MODELS = (Stick, AggregateBounce)
+
+
 class Scene(_Section):
     """A whole scene (see the module docstring for the YAML form)."""
 
@@ -251,8 +334,9 @@ class Scene(_Section):
     engine: Literal["fast", "reference"] = Field("fast", description="one of fast, reference")
     box: Box = Field(default_factory=Box,
                      description="a mapping such as {kind: periodic, size: [10.0, 10.0]}")
-    particles: Particles = Field(
-        description="a mapping with position and velocity, generate or from")
+    particles: ParticleGroups = Field(
+        description="a mapping with position and velocity, generate or from, or a list of "
+                    "such mappings (groups)")
     collisions: Collisions = Field(default_factory=Elastic,
                                    description="a mapping such as {model: restitution, e: 0.5}")
     run: Run = Field(description="a mapping such as {until: 10.0}")
@@ -262,9 +346,30 @@ class Scene(_Section):
     gravity: Gravity | None = Field(None,
                                     description="a mapping such as {G: 1.0, method: tree, dt: 0.01}")
 
+    @model_validator(mode="before")
+    @classmethod
+    def _null_is_absent(cls, data: Any) -> Any:
+        """An optional section set to null is absent: its default applies (one rule for all)."""
+        if isinstance(data, Mapping):
+            return {key: value for key, value in data.items()
+                    if not (value is None and key in OPTIONAL_SECTIONS)}
+        return data
+
+    @property
+    def groups(self) -> list[Particles]:
+        """The particle groups in order (one for a single ``particles`` mapping)."""
+        return list(self.particles) if isinstance(self.particles, list) else [self.particles]
+
+    def group_key(self, index: int) -> str:
+        """The key path of group ``index``: ``particles``, or ``particles[index]`` in a list."""
+        return f"particles[{index}]" if isinstance(self.particles, list) else "particles"
+
     @model_validator(mode="after")
     def _consistent(self) -> Scene:
+        if isinstance(self.particles, list) and not self.particles:
+            raise SceneError("particles", [], "a mapping, or a list of at least one group")
         resolve_collisions(self.collisions, self.dimension)
+        self._check_groups()
         self._resolve_box()
         if self.collapse.detect is None:
             _resolve(self.collapse, detect=collapse_by_default(self.collisions))
@@ -278,12 +383,50 @@ class Scene(_Section):
                                  "no gravity in 1D (dimension 2 or 3)")
         if isinstance(self.collisions, Merge):
             self._check_merge()
-        if self.box.kind == "periodic" and self.particles.max_radius() is not None:
-            check_periodic_box(self.box.size, self.particles.max_radius(), self.engine)
+        largest = self._radius_extent()[0]
+        if self.box.kind == "periodic" and largest is not None:
+            check_periodic_box(self.box.size, largest, self.engine)
         if self.output is not None and self.output.checkpoint_every is None:
             every = self.run.until / 10 if self.run.until is not None else 10 * self.output.every
             _resolve(self.output, checkpoint_every=every)
         return self
+
+    def _check_groups(self) -> None:
+        """Per group: vectors of the dimension; spins and bodies only for models that use
+        them; distinct body ids; a random gas only on its own (it fills the whole box)."""
+        model = self.collisions.model
+        bodies: dict[int, int] = {}
+        groups = self.groups
+        for k, group in enumerate(groups):
+            where = self.group_key(k)
+            group.check_dimension(where, self.dimension)
+            if group.spin is not None and not isinstance(self.collisions, _SPIN_MODELS):
+                raise SceneError(f"{where}.spin", group.spin,
+                                 f"no spin for collisions.model {model} (smooth spheres neither "
+                                 "use nor change spin, so it would be ignored): spin goes with "
+                                 "rough, merge, stick, aggregate_bounce or user")
+            if group.body is not None:
+                if not isinstance(self.collisions, _BODY_MODELS):
+                    raise SceneError(f"{where}.body", group.body,
+                                     f"no body for collisions.model {model}: rigid bodies go "
+                                     "with stick or aggregate_bounce")
+                if group.body in bodies:
+                    raise SceneError(f"{where}.body", group.body,
+                                     f"a body id no other group has (particles[{bodies[group.body]}]"
+                                     f" has {group.body}): one group per body")
+                bodies[group.body] = k
+            generate = group.generate
+            if generate is not None and generate.kind == "random_gas" and len(groups) > 1:
+                raise SceneError(f"{where}.generate.kind", "random_gas",
+                                 "uniform_sphere, or random_gas as the only group (a random gas "
+                                 "fills the whole box and sets its size, so no group fits beside "
+                                 "it)")
+
+    def _radius_extent(self) -> tuple[float | None, float | None]:
+        """The largest and smallest radius the scene states (None if all are in files)."""
+        largest = [r for g in self.groups if (r := g.max_radius()) is not None]
+        smallest = [r for g in self.groups if (r := g.min_radius()) is not None]
+        return (max(largest) if largest else None, min(smallest) if smallest else None)
 
     def _check_merge(self) -> None:
         """Merging needs room (no walls) and, for the escape criterion, a ``G``."""
@@ -298,29 +441,36 @@ class Scene(_Section):
                              "a number in [0, 1] (merge bounces with a constant restitution)")
 
     def _resolve_box(self) -> None:
-        box, generate, d = self.box, self.particles.generate, self.dimension
-        if generate is not None:
-            check_generate(generate, self.particles.radius, self.particles.mass)
-        if generate is not None and generate.kind == "uniform_sphere":
+        """The box for the combined groups: a random gas (the only group) sets its size; a
+        uniform sphere needs an open box; otherwise a bounded box needs its size."""
+        box, d = self.box, self.dimension
+        gas = None
+        for k, group in enumerate(self.groups):
+            generate, where = group.generate, self.group_key(k)
+            if generate is None:
+                continue
+            check_generate(generate, group.radius, group.mass, where)
+            if generate.kind == "random_gas":
+                gas = (generate, group.radius, where)
+                continue
             if box.kind != "open":
                 raise SceneError("box.kind", box.kind,
-                                 "open (particles.generate.kind uniform_sphere is an open cloud)")
+                                 f"open ({where}.generate.kind uniform_sphere is an open cloud)")
             if d == 1:
-                raise SceneError("particles.generate.kind", generate.kind,
+                raise SceneError(f"{where}.generate.kind", generate.kind,
                                  "random_gas in 1D (uniform_sphere needs dimension 2 or 3)")
-            return
-        if generate is not None and box.kind == "open":
+        if gas is not None and box.kind == "open":
             raise SceneError("box.kind", box.kind,
-                             "periodic or walls (particles.generate needs a bounded box)")
+                             f"periodic or walls ({gas[2]}.generate needs a bounded box)")
         if box.kind == "open":
             return
         if box.size is not None and len(box.size) != d:
             raise SceneError("box.size", box.size,
                              f"a list of {counted(d, 'positive side length')} (one per dimension)")
         if box.size is not None:
-            check_box_holds_spheres(box.size, box.kind, self.particles, self.engine)
-        if generate is not None:
-            size = generated_box(generate, self.particles.radius, d, box.size)
+            check_box_holds_spheres(box.size, box.kind, *self._radius_extent(), self.engine)
+        if gas is not None:
+            size = generated_box(gas[0], gas[1], d, box.size, gas[2])
             _resolve(box, size=size.tolist())
         elif box.size is None:
             raise SceneError("box.size", MISSING, f"a list of {counted(d, 'positive side length')} "
