@@ -31,7 +31,8 @@ from hsim.scene import build_particles
 SETTINGS = settings(max_examples=150, deadline=None, derandomize=True, database=None,
                     suppress_health_check=[HealthCheck.too_slow])
 
-# Valid scenes to mutate: explicit 1D open, generated 2D periodic, explicit 3D walls.
+# Valid scenes to mutate: explicit 1D open, generated 2D periodic, explicit 3D walls, and a 3D
+# scene of groups (a generated cloud, a spinning body, a spinning sphere).
 BASES = {
     "open1d": {
         "name": "three balls", "dimension": 1, "engine": "fast", "box": {"kind": "open"},
@@ -56,6 +57,21 @@ BASES = {
                       "radius": [0.5, 0.5, 0.75], "mass": 1.0},
         "collisions": {"model": "restitution", "e": 0.8},
         "run": {"max_events": 100},
+    },
+    "groups3d": {
+        "dimension": 3,
+        "particles": [
+            {"generate": {"kind": "uniform_sphere", "n": 20, "packing_fraction": 0.3,
+                          "temperature": 0.0, "seed": 1}, "radius": 0.5, "mass": 1.0},
+            {"position": [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
+             "velocity": [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]], "radius": [0.5, 0.5],
+             "offset": [30.0, 0.0, 0.0], "bulk_velocity": [-1.0, 0.0, 0.0],
+             "spin": [0.0, 0.0, 0.5], "body": 3},
+            {"position": [[0.0, 20.0, 0.0]], "velocity": [[0.0, -1.0, 0.0]],
+             "spin": [[1.0, 0.0, 0.0]]},
+        ],
+        "collisions": {"model": "stick"},
+        "run": {"until": 1.0},
     },
 }
 
@@ -229,15 +245,16 @@ def _explained_elsewhere(err, path, value):
       makes a key beside it invalid (the message names that key);
     - ``velocity`` becomes ``None``: the scene has position without velocity.
     """
-    key = format_path(path)
-    rows = ("particles.position", "particles.velocity")
-    if len(path) >= 3 and format_path(path[:2]) in rows and isinstance(path[2], int):
+    group = path[:2] if len(path) > 1 and isinstance(path[1], int) else path[:1]
+    path = ("particles",) + path[len(group):] if group[0] == "particles" else path
+    key, where = format_path(path), format_path(group)
+    if len(path) >= 3 and path[1] in ("position", "velocity") and isinstance(path[2], int):
         # a malformed row is reported on the array, naming the row (tests/test_scene.py)
-        return err.path == format_path(path[:2]) and f"row {path[2]} is" in err.expected
+        return err.path == f"{where}.{path[1]}" and f"row {path[2]} is" in err.expected
     if value is None and key in ("particles.generate", "particles.from"):
-        return err.path == "particles.position" and "generate" in err.expected
+        return err.path == f"{where}.position" and "generate" in err.expected
     if value is None and key == "particles.position":
-        return err.path == "particles.velocity"
+        return err.path == f"{where}.velocity"
     return False
 
 

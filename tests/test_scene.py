@@ -413,3 +413,59 @@ def test_overlap_kernel_handles_sparse_open_scenes():
     radius = np.full(5, 0.5)
     assert first_overlap(position, radius) == (2, 3, pytest.approx(0.5))
     assert first_overlap(position[[0, 1, 2, 4]], radius[:4]) is None
+
+
+# --- null optional sections -----------------------------------------------------------------
+
+# Every optional top-level key, and a scene in which it is set to something else than its
+# default; null (in YAML or as an override) must give the scene without the key.
+NULLABLE = {
+    "name": "a label",
+    "engine": "reference",
+    "box": {"kind": "walls", "size": [10.0]},
+    "collisions": {"model": "restitution", "e": 0.5},
+    "output": {"path": "out.h5", "every": 0.1},
+    "collapse": {"action": "tc", "tc": 1e-6},
+    "gravity": {"dt": 0.01},
+}
+
+
+def test_every_optional_section_is_listed():
+    from hsim.scene import OPTIONAL_SECTIONS
+    required = {name for name, field in Scene.model_fields.items() if field.is_required()}
+    assert set(OPTIONAL_SECTIONS) == set(Scene.model_fields) - required == set(NULLABLE)
+
+
+@pytest.mark.parametrize("key", sorted(NULLABLE))
+def test_null_section_in_yaml_means_the_default(key, tmp_path):
+    base = dict(THREE, dimension=2, particles={"position": [[1.0, 1.0], [3.0, 1.0]],
+                                               "velocity": [[1.0, 0.0], [-1.0, 0.0]]})
+    base.pop(key, None)
+    expected = load_scene(base)
+    path = tmp_path / "scene.yaml"
+    path.write_text(yaml.safe_dump(dict(base, **{key: None})))
+    assert load_scene(path) == expected
+    assert Scene(**dict(base, **{key: None})) == expected
+    # and null undoes a value set before it (the --set order of the command line)
+    setting = NULLABLE[key] if key != "box" else {"kind": "walls", "size": [10.0, 10.0]}
+    assert load_scene(dict(base, **{key: setting}), [f"{key}=null"]) == expected
+
+
+@pytest.mark.parametrize("key", sorted(NULLABLE))
+def test_null_section_as_an_override_means_the_default(key):
+    base = dict(THREE, dimension=2, particles={"position": [[1.0, 1.0], [3.0, 1.0]],
+                                               "velocity": [[1.0, 0.0], [-1.0, 0.0]]})
+    base.pop(key, None)
+    expected = load_scene(base)
+    assert load_scene(base, [f"{key}=null"]) == expected
+    assert load_scene(base, [f"{key}=~"]) == expected
+    if isinstance(NULLABLE[key], dict) and key != "box":  # refilled key by key after null
+        sets = [f"{key}.{k}={v}" for k, v in NULLABLE[key].items()]
+        rebuilt = load_scene(base, [f"{key}=null"] + sets)
+        assert rebuilt == load_scene(dict(base, **{key: NULLABLE[key]}))
+
+
+def test_collapse_null_is_detection_by_default():
+    scene = load_scene(THREE, ["collapse=null"])
+    assert scene.collapse.detect is True and scene.collapse.action == "stop"
+    assert load_scene(THREE, ["output=null"]).output is None

@@ -103,7 +103,7 @@ from .build import ParticleData, build_particles
 from .collisions import (AggregateBounce, Coefficient, Collisions, Elastic, Merge, PowerLaw,
                          Restitution, Rough, Stick, UserCollision, Viscoelastic,
                          resolve_collisions, restitution_of)
-from .describe import active_components
+from .describe import active_components, short_yaml
 from .limits import (BYTES_PER_PARTICLE, MAX_EXTENT, MAX_SPEED, MIN_SPEED,
                      check_box_holds_spheres, check_generate, check_periodic_box, max_particles)
 from .load import _KEY_PATH, apply_overrides, load_scene, read_yaml_mapping

@@ -1,7 +1,9 @@
 """What a scene switches on, in words: the text of ``hsim check``.
 
 :func:`active_components` maps each part of the engine (boundary, walls, collisions, collapse,
-gravity, spin, run, output) to one line saying whether it is on and with which parameters.
+gravity, spin, run, output) to one line saying whether it is on and with which parameters;
+the particle groups, their offsets, bulk velocities, spins and bodies are named.
+:func:`short_yaml` is the scene with its per-particle lists shortened.
 """
 from __future__ import annotations
 
@@ -40,6 +42,27 @@ def active_components(scene: Scene) -> dict[str, str]:
     }
 
 
+def short_yaml(scene: Scene) -> str:
+    """The resolved scene as YAML, each group's per-particle lists (``position``,
+    ``velocity``, ``radius``, ``mass``, ``spin``) shortened to ``<N rows>``: the header of
+    ``hsim check`` for scenes too large to print in full."""
+    import yaml
+
+    data = scene.to_dict()
+    groups = data["particles"] if isinstance(data["particles"], list) else [data["particles"]]
+    for group in groups:
+        for key in ("position", "velocity", "radius", "mass", "spin"):
+            value = group.get(key)
+            if isinstance(value, list) and not (key == "spin" and _one_spin(value, scene)):
+                group[key] = f"<{len(value)} rows>"
+    return yaml.safe_dump(data, sort_keys=False, default_flow_style=None).rstrip()
+
+
+def _one_spin(spin: list, scene: Scene) -> bool:
+    """A 3D spin of three numbers is one angular velocity, not three per-particle spins."""
+    return scene.dimension == 3 and not isinstance(spin[0], list) if spin else False
+
+
 def _describe_groups(scene: Scene) -> str:
     groups = scene.groups
     if not isinstance(scene.particles, list):
@@ -64,7 +87,8 @@ def _describe_particles(particles: Particles, d: int) -> str:
         text += f", bulk velocity {_vector(particles.bulk_velocity)}"
     if particles.spin is not None:
         spin = particles.spin
-        per_particle = isinstance(spin, list) and (d == 2 or bool(spin) and isinstance(spin[0], list))
+        per_particle = isinstance(spin, list) and (d == 2 or bool(spin)
+                                                   and isinstance(spin[0], list))
         text += (", spin per particle" if per_particle
                  else f", spin {spin:g}" if isinstance(spin, float) else f", spin {_vector(spin)}")
     if particles.body is not None:
@@ -129,7 +153,8 @@ def _describe_spin(scene: Scene) -> str:
         return (f"on (N x 3 angular velocities, I = {collisions.inertia_factor:g} m R²"
                 f"{initial})")
     if isinstance(collisions, (Stick, AggregateBounce)):
-        initial = f", {bodies} initial bodies from particles.body" if bodies else ""
+        named = f"{bodies} initial {'body' if bodies == 1 else 'bodies'} from particles.body"
+        initial = f", {named}" if bodies else ""
         initial += ", initial spins from particles.spin" if given else ""
         return f"on (per body: orientation, angular momentum, inertia tensor{initial})"
     if isinstance(collisions, UserCollision) and given:

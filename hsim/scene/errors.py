@@ -140,7 +140,8 @@ def _tags(models: list, key: str) -> list[str]:
 
 
 def _allowed_keys(models: list) -> list[str]:
-    return [field.alias or name for m in models for name, field in m.model_fields.items()]
+    keys = [field.alias or name for m in models for name, field in m.model_fields.items()]
+    return list(dict.fromkeys(keys))  # a model may appear twice (Particles | list[Particles])
 
 
 def _describe(info: FieldInfo | None, at_field: bool, error: dict) -> str:

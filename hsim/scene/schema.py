@@ -74,8 +74,8 @@ class Generate(_Section):
                       description="a whole number of collisions per particle in [0, 10000]")
 
 
-_SPIN_WORDS = ("an angular velocity for the group or a list of one per particle: in 3D a "
-               "3-vector [wx, wy, wz], in 2D a number (the spin about z)")
+_SPIN_WORDS = ("a finite angular velocity for the group or a list of one per particle: in 3D "
+               "a 3-vector [wx, wy, wz], in 2D a number (the spin about z)")
 
 
 class Particles(_Section):
@@ -411,9 +411,10 @@ class Scene(_Section):
                                      f"no body for collisions.model {model}: rigid bodies go "
                                      "with stick or aggregate_bounce")
                 if group.body in bodies:
+                    other = self.group_key(bodies[group.body])
                     raise SceneError(f"{where}.body", group.body,
-                                     f"a body id no other group has (particles[{bodies[group.body]}]"
-                                     f" has {group.body}): one group per body")
+                                     f"a body id no other group has ({other} has "
+                                     f"{group.body}): one group per body")
                 bodies[group.body] = k
             generate = group.generate
             if generate is not None and generate.kind == "random_gas" and len(groups) > 1:

@@ -80,5 +80,7 @@ def _plain(data: Any, where: str = "") -> Any:
                                  "or nothing, e.g. 'on': or '1':)")
         return {key: _plain(value, join_path(where, key)) for key, value in data.items()}
     if isinstance(data, (list, tuple)):
-        return [_plain(value, where) for value in data]  # (no index: rows can be millions)
+        # Only mappings (particle groups) get their index: rows of numbers can be millions.
+        return [_plain(value, f"{where}[{i}]" if isinstance(value, Mapping) else where)
+                for i, value in enumerate(data)]
     return data
