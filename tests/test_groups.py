@@ -312,8 +312,12 @@ BAD_GROUPS = [
     ("spin NaN", second(spin=float("nan")), 2, ROUGH, "particles[1].spin", "nan", "finite"),
     ("spin for smooth spheres", second(spin=1.0), 2, {"model": "restitution", "e": 0.5},
      "particles[1].spin", 1.0, "no spin for collisions.model restitution"),
-    ("per-particle spins in a body", second(spin=[[1.0], [2.0]], body=1), 2, STICK,
-     "particles[1].spin", [[1.0], [2.0]], "one angular velocity for the group beside body"),
+    ("per-particle 2D spins in a body", second(spin=[1.0, 2.0], body=1), 2, STICK,
+     "particles[1].spin", [1.0, 2.0], "one angular velocity for the group beside body (a rigid "
+                                      "body turns as one: a number)"),
+    ("per-particle 3D spins in a body", [dict(ONE_3D, spin=[[1.0, 2.0, 3.0]], body=1)], 3,
+     STICK, "particles[0].spin", [[1.0, 2.0, 3.0]], "beside body (a rigid body turns as one: "
+                                                    "a 3-vector)"),
     ("negative body", second(body=-1), 2, STICK, "particles[1].body", -1,
      "a whole number >= 0"),
     ("body not a whole number", second(body=1.5), 2, STICK, "particles[1].body", 1.5,

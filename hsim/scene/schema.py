@@ -134,10 +134,6 @@ class Particles(_Section):
                 self._reject_lists_beside_generate()
             _resolve(self, radius=DEFAULT_RADIUS if self.radius is None else self.radius,
                      mass=DEFAULT_MASS if self.mass is None else self.mass)
-        if self.body is not None and isinstance(self.spin, list) and self.spin \
-                and isinstance(self.spin[0], list):
-            raise SceneError("spin", self.spin, "one angular velocity for the group beside body "
-                                                "(a rigid body turns as one)")
         return self
 
     def _reject_beside(self, source: str, why: str) -> None:
@@ -164,8 +160,9 @@ class Particles(_Section):
         return min(self.radius) if isinstance(self.radius, list) else self.radius
 
     def check_dimension(self, where: str, d: int) -> None:
-        """``offset``, ``bulk_velocity`` and the form of ``spin`` against the dimension
-        (the number of per-particle spins is checked with the arrays)."""
+        """``offset``, ``bulk_velocity`` and the form of ``spin`` against the dimension, and a
+        single spin beside ``body`` (the number of per-particle spins is checked with the
+        arrays)."""
         for key in ("offset", "bulk_velocity"):
             value = getattr(self, key)
             if value is not None and len(value) != d:
@@ -195,6 +192,10 @@ class Particles(_Section):
             if bad is not None:
                 raise SceneError(f"{where}.spin[{bad}]", spin[bad],
                                  "a 3-vector [wx, wy, wz] per particle in 3D")
+        if self.body is not None and (rows or d == 2 and isinstance(spin, list)):
+            raise SceneError(f"{where}.spin", spin,
+                             "one angular velocity for the group beside body (a rigid body "
+                             f"turns as one: {'a 3-vector' if d == 3 else 'a number'})")
 
 
 def _field_name(key: str) -> str:
