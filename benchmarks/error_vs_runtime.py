@@ -20,12 +20,20 @@ Settings swept:
   summation at N = 2000 (what the tree's force error costs). Every run ends on a kick
   (``t_end = k dt``), where the velocities are synchronised.
 - REBOUND (optional, benchmark only: ``pip install rebound``; cloud scenes): leapfrog (DKD),
-  ``gravity = "tree"`` at θ = 0.5 (``opening_angle2 = θ²``), ``collision = "tree"`` (overlap
-  search after each step) or ``"linetree"`` (swept along the step), ``collision_resolve =
-  "hardsphere"`` with a constant e = 0.5 given as a compiled restitution callback (REBOUND has
-  no constant-e setting; a numba ``cfunc``, so the callback costs no Python), a root box of
-  ``BOX_FACTOR`` cloud radii and ``boundary = "open"``, ``dt = t_ff/k``. The same initial
-  positions as hsim's. One run at θ = 0.2 shows what a smaller force error buys it.
+  ``collision = "tree"`` (overlap search after each step) or ``"linetree"`` (swept along the
+  step), ``collision_resolve = "hardsphere"`` with a constant e = 0.5 given as a compiled
+  restitution callback (REBOUND has no constant-e setting; a numba ``cfunc``, so the callback
+  costs no Python), a root box of ``BOX_FACTOR`` cloud radii and ``boundary = "open"``,
+  ``dt = t_ff/k``, the same initial positions as hsim's. Gravity is set three ways, so that
+  the codes are compared at equal force accuracy and not by the name of a setting:
+
+  - ``gravity = "basic"``: direct summation, like hsim's ``method: direct``;
+  - ``gravity = "tree"`` at the θ whose RMS force error at t = 0 matches hsim's at its θ
+    (``"match:θ"`` in the grids; :meth:`ForceErrors.match`). REBOUND's tree (as built on
+    PyPI) has monopole nodes, hsim's quadrupoles, so the same θ is far less accurate in
+    REBOUND: at θ = 0.5 its force error is about 60 times hsim's;
+  - ``gravity = "tree"`` at hsim's θ = 0.5, by name (``opening_angle2 = θ²``), to show what
+    that costs.
 
 Measured per run, by the same code for both programs:
 
@@ -44,21 +52,29 @@ Measured per run, by the same code for both programs:
 - ``overlaps``: pairs closer than ``(1 − 1e-9)(R_i + R_j)`` at the end (cell grid, O(N));
   ``max_depth``: the largest ``1 − r/(R_i + R_j)``. ``lost``: particles REBOUND removed at its
   open box boundary (none expected).
-- ``wall_s``, ``cpu_s``: the run alone (hsim ``sim.run``, REBOUND ``sim.integrate``), after a
-  warm-up run of each hsim scene kind, so compilation is excluded. On a shared machine wall
-  time carries the load; CPU time is the steadier measure, and both are in the rows.
+- ``force_rms``: the RMS relative force error ``√⟨(|a − a_exact|/|a_exact|)²⟩`` of the row's
+  gravity at t = 0, against hsim's direct summation (:class:`ForceErrors`; hsim's direct rows
+  are the reference, 0).
+- ``wall_s``, ``cpu_s``: the run alone (hsim ``sim.run``, REBOUND ``sim.integrate``, timed
+  here the same way for both), after a warm-up run of each code and gravity kind, so
+  compilation and first-call costs are excluded. Both codes run in this one process, the runs
+  of each dt one after the other, so that a shared machine's load weighs on both alike; CPU
+  time is the steadier measure and the comparisons use it (``--clock wall``: wall time).
 
-It also prints the RMS tree force error of both codes at t = 0 (so the opening angles can be
-compared), a table, and, per cloud, hsim's cheapest run at or below each REBOUND run's energy
-error. The figure has one row per scene: max |energy error| and momentum error against wall
-time (``--clock cpu``: CPU time).
+It prints the matched opening angles (hsim θ, its force error, REBOUND's error at the same θ,
+the matched REBOUND θ and its error), a table, and per cloud: hsim's cheapest run at or below
+each REBOUND run's max energy error with the REBOUND/hsim time ratio (ranges per REBOUND
+gravity setting), and the like-for-like pairs at the same dt (direct against direct, hsim's
+tree against REBOUND's tree of the same force error). The figure has one row per scene: max
+|energy error| against CPU time and against the steps per time unit, and the momentum error.
 
     python benchmarks/error_vs_runtime.py --quick --json evr_quick.json \
         --png docs/figures/error_vs_runtime.png
 
-``--quick``: N = 2000 only, a coarse grid (a few minutes with a warm numba cache and the pile
-cached, twice that with neither). The full run adds N = 10^4 and the whole θ × dt grid (about
-ten times as long).
+``--quick``: N = 2000 only, a coarse grid (about a minute with a warm numba cache and the pile
+cached, twice that with neither). ``--n 2000``: the full grid at N = 2000 only. The full run
+adds N = 10^4 and the whole θ × dt grid (an hour or more: at N = 10^4 each REBOUND run at the
+matched θ takes minutes).
 """
 import argparse
 import json
@@ -91,24 +107,31 @@ DEFAULT_CACHE = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) /
     / "error_vs_runtime_pile.npz"
 CHECKPOINTS = 5  # energy error measured at 5 equally spaced times (each on a kick)
 
+# REBOUND runs: (gravity, collision module, k). gravity: "direct" (gravity = "basic"), a tree
+# opening angle θ (the same θ as hsim's, by name) or "match:θ" (the tree θ whose RMS force error
+# at t = 0 matches hsim's at θ).
 FULL = {
     "cloud_n": (2000, 10_000),
+    "direct_n": (2000,),  # direct summation (both codes) only here: O(N²) per kick
     "hsim": {"theta": (0.3, 0.5, 0.7, 1.0), "k": (25, 50, 100, 200, 400)},
-    "hsim_2k": [("direct", 100), ("direct", 400)],  # the tree's share of the error (N = 2000)
+    "hsim_direct": [("direct", k) for k in (50, 100, 200, 400, 800)],
     "pile": {"theta": (0.3, 0.5, 0.7, 1.0), "k": (25, 50, 100, 200, 400)},
-    # (collision module, theta, k); θ = 0.2 shows what a 20x smaller force error buys REBOUND
-    "rebound": [("tree", 0.5, k) for k in (50, 100, 200, 400, 800)]
-    + [("linetree", 0.5, k) for k in (100, 400)] + [("tree", 0.2, 400)],
+    "rebound": [("direct", "tree", k) for k in (50, 100, 200, 400, 800)]
+    + [("match:0.5", "tree", k) for k in (50, 100, 200, 400, 800)]
+    + [("match:1.0", "tree", k) for k in (50, 100, 200)]
+    + [(0.5, "tree", k) for k in (100, 400)] + [("direct", "linetree", k) for k in (100, 400)],
 }
 QUICK = {
     "cloud_n": (2000,),
+    "direct_n": (2000,),
     # (theta, k): the dt sweep at θ = 0.5 and 1.0, the θ sweep at k = 100
     "hsim": [(0.5, k) for k in (25, 50, 100, 200, 400)] + [(1.0, k) for k in (25, 100, 400)]
     + [(0.3, 100), (0.7, 100)],
-    "hsim_2k": [("direct", 200)],
+    "hsim_direct": [("direct", k) for k in (50, 100, 200, 400)],
     "pile": [(0.5, k) for k in (25, 50, 100, 200)] + [(1.0, 100)],
-    "rebound": [("tree", 0.5, k) for k in (50, 100, 200, 400)] + [("linetree", 0.5, 200),
-                                                                  ("tree", 0.2, 200)],
+    "rebound": [("direct", "tree", k) for k in (50, 100, 200, 400)]
+    + [("match:0.5", "tree", k) for k in (50, 100, 200, 400)] + [("match:1.0", "tree", 100)]
+    + [(0.5, "tree", k) for k in (100, 400)] + [("direct", "linetree", 200)],
 }
 
 
@@ -223,7 +246,7 @@ def pile_scene(pile):
 
 def run_hsim(scene_name, base, unit, unit_name, theta, k, warm=False):
     """One hsim run of ``base`` with θ (``"direct"``: direct summation) and dt = unit/k to
-    ``base.run.until``; its row."""
+    ``base.run.until``; its row. The CPU and wall times are those of ``sim.run`` alone."""
     sc = json.loads(json.dumps(base))
     t_end = sc["run"]["until"]
     G = sc.get("gravity", {}).get("G", 1.0)
@@ -240,8 +263,11 @@ def run_hsim(scene_name, base, unit, unit_name, theta, k, warm=False):
         sim.run(until=sc["run"]["until"])
         return None
     errors = []
+    wall = cpu = 0.0
     for j in range(1, CHECKPOINTS + 1):  # each checkpoint falls on a kick (k is a multiple)
+        w0, c0 = time.perf_counter(), time.process_time()
         sim.run(until=t_end * j / CHECKPOINTS)
+        wall, cpu = wall + time.perf_counter() - w0, cpu + time.process_time() - c0
         if sim.gravity.open:
             raise RuntimeError(f"{scene_name}: stopped mid-step at t = {sim.time} (dt = "
                                f"{unit / k}); the velocities would not be synchronised")
@@ -250,8 +276,8 @@ def run_hsim(scene_name, base, unit, unit_name, theta, k, warm=False):
                                    sim.diagnostics()["energy_dissipated"], e0))
     s = sim.summary()
     setting = "direct" if method == "direct" else f"theta={theta}"
-    return measured("hsim", scene_name, f"{setting} dt={unit_name}/{k}", s["wall_s"],
-                    s["cpu_s"], st["position"], st["velocity"], st["mass"], st["radius"], errors,
+    return measured("hsim", scene_name, f"{setting} dt={unit_name}/{k}", wall, cpu,
+                    st["position"], st["velocity"], st["mass"], st["radius"], errors,
                     p0, s["collisions"],
                     energy_error_self=s["energy_error"], max_overlap_self=s["max_overlap"],
                     status=s["status"], kicks=sim.gravity.kicks, theta=theta, k=k)
@@ -277,33 +303,58 @@ def _restitution_callback(rebound, e, mu):
     return cor
 
 
-def run_rebound(scene_name, n, t_ff, rc, collision, k, theta=0.5):
-    """REBOUND on the same cloud: tree gravity, hardsphere collisions, leapfrog dt = t_ff/k."""
+_CALLBACKS = []
+
+
+def _rebound_sim(p, rc, gravity_mode, theta, collision=None, e=None, G=1.0):
+    """A REBOUND simulation of the particles ``p`` (open box of ``BOX_FACTOR`` cloud radii).
+
+    ``gravity_mode``: ``"basic"`` (direct summation) or ``"tree"`` (monopoles, opening angle
+    θ, ``opening_angle2 = θ²``). ``collision``: ``None`` (no collisions) or a REBOUND collision
+    module with the hardsphere resolver at the constant restitution ``e``.
+    """
     import rebound
-    sc, _, _ = cloud_scene(n)
-    p = initial_state(sc)
-    G = sc["gravity"]["G"]
-    e = sc["collisions"]["e"]
-    if not np.all(p.mass == p.mass[0]):
-        raise ValueError("the REBOUND restitution callback assumes equal masses")
     sim = rebound.Simulation()
     sim.rand_seed = 1  # REBOUND seeds from the clock otherwise; fixed, runs repeat
     sim.G = G
     sim.integrator = "leapfrog"
-    sim.gravity = "tree"
-    sim.opening_angle2 = theta ** 2
-    sim.collision = collision
-    sim.collision_resolve = "hardsphere"
-    sim.track_energy_offset = 1
-    cor = _restitution_callback(rebound, e, 0.5 * p.mass[0])
-    sim._corfp = rebound.simulation.CORFF(cor.address)  # the compiled callback, no Python
-    sim._coefficient_of_restitution = sim._corfp
+    sim.gravity = gravity_mode
+    if gravity_mode == "tree":
+        sim.opening_angle2 = theta ** 2
+    if collision is not None:
+        sim.collision = collision
+        sim.collision_resolve = "hardsphere"
+        sim.track_energy_offset = 1
+        cor = _restitution_callback(rebound, e, 0.5 * p.mass[0])
+        _CALLBACKS.append(cor)  # the compiled code lives as long as its cfunc object
+        sim._corfp = rebound.simulation.CORFF(cor.address)  # the compiled callback, no Python
+        sim._coefficient_of_restitution = sim._corfp
     sim.root_size = BOX_FACTOR * rc
     sim.boundary = "open"
     for x, v, m, r in zip(p.position, p.velocity, p.mass, p.radius):
         sim.add(m=float(m), r=float(r), x=float(x[0]), y=float(x[1]), z=float(x[2]),
                 vx=float(v[0]), vy=float(v[1]), vz=float(v[2]))
+    return sim
+
+
+def run_rebound(scene_name, n, t_ff, rc, gravity_mode, collision, k, theta=None,
+                matched=None, warm=False):
+    """REBOUND on the same cloud: ``gravity_mode`` (``"basic"``: direct summation, or
+    ``"tree"`` at θ), hardsphere collisions found by ``collision``, leapfrog dt = t_ff/k.
+
+    ``matched``: the hsim θ whose RMS force error this tree θ was chosen to match (a label).
+    The CPU and wall times are those of ``sim.integrate`` alone.
+    """
+    sc, _, _ = cloud_scene(n)
+    p = initial_state(sc)
+    G = sc["gravity"]["G"]
+    if not np.all(p.mass == p.mass[0]):
+        raise ValueError("the REBOUND restitution callback assumes equal masses")
+    sim = _rebound_sim(p, rc, gravity_mode, theta, collision, sc["collisions"]["e"], G)
     sim.dt = t_ff / k
+    if warm:  # load the library's code paths and the callback; not measured
+        sim.integrate(2 * t_ff / k)
+        return None
     e0 = energy(p.position, p.velocity, p.mass, G)
     p0 = np.sum(p.mass[:, None] * p.velocity, axis=0)
     wall = cpu = 0.0
@@ -314,9 +365,14 @@ def run_rebound(scene_name, n, t_ff, rc, collision, k, theta=0.5):
         wall, cpu = wall + time.perf_counter() - w0, cpu + time.process_time() - c0
         pos, vel, mass, rad = _rebound_arrays(sim)
         errors.append(energy_error(pos, vel, mass, G, float(sim.energy_offset), e0))
-    return measured("rebound", scene_name, f"{collision} theta={theta} dt=t_ff/{k}", wall, cpu,
+    if gravity_mode == "basic":
+        grav = "direct"
+    else:
+        grav = f"tree theta={theta:g}" + (f" (F of hsim {matched:g})" if matched else "")
+    return measured("rebound", scene_name, f"{grav} coll={collision} dt=t_ff/{k}", wall, cpu,
                     pos, vel, mass, rad, errors, p0, sim.collisions_log_n, lost=n - sim.N,
-                    theta=theta, k=k, t_end=sim.t)
+                    theta="direct" if gravity_mode == "basic" else theta, k=k, t_end=sim.t,
+                    gravity=gravity_mode, collision=collision, matched=matched)
 
 
 def _rebound_arrays(sim):
@@ -328,41 +384,72 @@ def _rebound_arrays(sim):
     return pos, vel, mass, rad
 
 
-def force_errors(n, theta, with_rebound=True):
-    """RMS relative tree force error at t = 0 of hsim and (if wanted and present) REBOUND."""
-    sc, t_ff, rc = cloud_scene(n)
-    p = initial_state(sc)
-    exact = gravity.accelerations(p.position, p.mass, method="direct")
-    norm = np.linalg.norm(exact, axis=1)
+# --- force errors at t = 0 ---------------------------------------------------------------
 
-    def rms(a):
-        return float(np.sqrt(np.mean((np.linalg.norm(a - exact, axis=1) / norm) ** 2)))
+class ForceErrors:
+    """RMS relative force error ``√⟨(|a − a_exact|/|a_exact|)²⟩`` at t = 0 of a cloud.
 
-    out = {"hsim": rms(gravity.accelerations(p.position, p.mass, method="tree", theta=theta))}
-    if not with_rebound:
-        return out
-    try:
-        import rebound
-    except ImportError:
-        return out
-    sim = rebound.Simulation()
-    sim.integrator, sim.gravity, sim.opening_angle2 = "leapfrog", "tree", theta ** 2
-    sim.root_size = BOX_FACTOR * rc
-    sim.boundary = "open"
-    for x, m in zip(p.position, p.mass):
-        sim.add(m=float(m), x=float(x[0]), y=float(x[1]), z=float(x[2]))
-    sim.dt = 1e-9 * t_ff  # a cold cloud does not move in the first half drift (DKD)
-    sim.steps(1)
-    acc = np.array([[q.ax, q.ay, q.az] for q in sim.particles])
-    out["rebound"] = rms(acc)
-    return out
+    ``a_exact`` is hsim's direct summation (so hsim's direct rows have 0 by definition);
+    REBOUND's accelerations are those of one leapfrog step of 10⁻⁹ t_ff (DKD: the force is
+    taken after a half drift, in which a cold cloud does not move).
+    """
+
+    def __init__(self, n):
+        sc, self.t_ff, self.rc = cloud_scene(n)
+        self.p = initial_state(sc)
+        self.exact = gravity.accelerations(self.p.position, self.p.mass, method="direct")
+        self.norm = np.linalg.norm(self.exact, axis=1)
+        self.cache = {}
+
+    def rms(self, acc):
+        """The RMS relative error of ``acc``."""
+        return float(np.sqrt(np.mean((np.linalg.norm(acc - self.exact, axis=1)
+                                      / self.norm) ** 2)))
+
+    def hsim(self, theta):
+        """hsim's error at θ (``"direct"``: direct summation, 0)."""
+        key = ("hsim", theta)
+        if key not in self.cache:
+            method = "direct" if theta == "direct" else "tree"
+            acc = gravity.accelerations(self.p.position, self.p.mass, method=method,
+                                        theta=0.5 if method == "direct" else theta)
+            self.cache[key] = self.rms(acc)
+        return self.cache[key]
+
+    def rebound(self, theta):
+        """REBOUND's error at θ (``"direct"``: ``gravity = "basic"``)."""
+        key = ("rebound", theta)
+        if key not in self.cache:
+            mode = "basic" if theta == "direct" else "tree"
+            sim = _rebound_sim(self.p, self.rc, mode, theta)
+            sim.dt = 1e-9 * self.t_ff
+            sim.steps(1)
+            acc = np.array([[q.ax, q.ay, q.az] for q in sim.particles])
+            self.cache[key] = self.rms(acc)
+        return self.cache[key]
+
+    def match(self, target, lo=0.02, hi=1.0, iterations=14):
+        """The largest REBOUND θ (to 3 decimals) whose RMS force error is at most ``target``.
+
+        Bisection in log θ (REBOUND's error grows with θ); then θ is rounded down to three
+        decimals and its error measured again.
+        """
+        if self.rebound(lo) > target:
+            return lo
+        for _ in range(iterations):
+            mid = math.sqrt(lo * hi)
+            lo, hi = (mid, hi) if self.rebound(mid) <= target else (lo, mid)
+        theta = math.floor(lo * 1000) / 1000
+        while self.rebound(theta) > target and theta > 0.001:
+            theta = round(theta - 0.001, 3)
+        return theta
 
 
 # --- reporting ---------------------------------------------------------------------------
 
 PLOT_FLOOR = {"energy_error_max": 1e-8, "momentum_error": 1e-7}
-COLUMNS = ("code", "scene", "setting", "wall_s", "cpu_s", "energy_error", "energy_error_max",
-           "momentum_error", "collisions", "overlaps", "max_depth")
+COLUMNS = ("code", "scene", "setting", "force_rms", "cpu_s", "wall_s", "energy_error_max",
+           "energy_error", "momentum_error", "collisions", "overlaps", "max_depth")
 
 
 def table(rows):
@@ -372,11 +459,13 @@ def table(rows):
     for r in rows:
         cells = []
         for c in COLUMNS:
-            v = r[c]
-            if c in ("wall_s", "cpu_s"):
+            v = r.get(c)
+            if v is None:
+                cells.append("")
+            elif c in ("wall_s", "cpu_s"):
                 cells.append(f"{v:.2f}")
-            elif c in ("energy_error", "energy_error_max", "momentum_error"):
-                cells.append(f"{v:.2e}")
+            elif c in ("force_rms", "energy_error", "energy_error_max", "momentum_error"):
+                cells.append(f"{v:.2e}" if v else "0")
             elif c == "max_depth":
                 cells.append(f"{v:.2f}" if v else "0")
             else:
@@ -385,81 +474,140 @@ def table(rows):
     return "\n".join(lines)
 
 
-def equal_error(rows, scene, clock="wall_s"):
-    """Per REBOUND run: hsim's cheapest run whose max |energy error| is at most REBOUND's."""
+def family(row):
+    """A REBOUND row's gravity: ``"direct"``, ``"matched"`` (tree θ matched to hsim's RMS
+    force error) or ``"by name"`` (tree at the same θ as hsim)."""
+    if row["theta"] == "direct":
+        return "direct"
+    return "matched" if row.get("matched") else "by name"
+
+
+def equal_error(rows, scene, clock="cpu_s"):
+    """Per REBOUND run: hsim's cheapest run whose max |energy error| is at most REBOUND's.
+
+    Returns ``(lines, {family: [REBOUND/hsim time ratios]})``.
+    """
     key = "energy_error_max"
     h = [r for r in rows if r["code"] == "hsim" and r["scene"] == scene]
-    lines = []
+    lines, ratios = [], {}
     for r in (r for r in rows if r["code"] == "rebound" and r["scene"] == scene):
         ok = [x for x in h if x[key] <= r[key]]
         if not ok:
             lines.append(f"- REBOUND {r['setting']}: |dE| = {r[key]:.1e} in "
-                         f"{r[clock]:.1f} s; no hsim run reached it")
+                         f"{r[clock]:.2f} s; no hsim run reached it")
             continue
         best = min(ok, key=lambda x: x[clock])
+        ratio = r[clock] / best[clock]
+        ratios.setdefault(family(r), []).append(ratio)
         lines.append(
-            f"- REBOUND {r['setting']}: |dE| = {r[key]:.1e}, {r[clock]:.1f} s "
+            f"- REBOUND {r['setting']}: |dE| = {r[key]:.1e}, {r[clock]:.2f} s "
             f"({r['overlaps']} overlaps, {r['collisions']} collisions) | hsim {best['setting']}: "
             f"|dE| = {best[key]:.1e}, {best[clock]:.2f} s ({best['overlaps']} "
-            f"overlaps, {best['collisions']} collisions) | REBOUND/hsim = "
-            f"{r[clock] / best[clock]:.1f}x")
+            f"overlaps, {best['collisions']} collisions) | REBOUND/hsim = {ratio:.1f}x")
+    return lines, ratios
+
+
+def same_step(rows, scene, clock="cpu_s"):
+    """Like for like at the same dt: hsim direct against REBOUND direct, and hsim's tree at θ
+    against REBOUND's tree at the θ matched to it."""
+    h = {(r["theta"], r["k"]): r for r in rows if r["code"] == "hsim" and r["scene"] == scene}
+    lines = []
+    for r in (r for r in rows if r["code"] == "rebound" and r["scene"] == scene):
+        fam = family(r)
+        if fam == "by name":
+            continue
+        x = h.get(("direct" if fam == "direct" else r["matched"], r["k"]))
+        if x is None:
+            continue
+        lines.append(f"- dt = t_ff/{r['k']}: hsim {x['setting'].split(' dt')[0]} |dE| = "
+                     f"{x['energy_error_max']:.1e} in {x[clock]:.2f} s, REBOUND "
+                     f"{r['setting'].split(' dt')[0]} |dE| = {r['energy_error_max']:.1e} in "
+                     f"{r[clock]:.2f} s | REBOUND/hsim = {r[clock] / x[clock]:.1f}x")
     return lines
 
 
-def plot(rows, path, clock="wall_s"):
-    """Work–precision diagram: per scene, |energy error| and momentum error vs ``clock``."""
+def _rebound_style(row):
+    """Colour, marker and label of a REBOUND curve."""
+    fam, coll = family(row), row["collision"]
+    color = {"direct": "k", "by name": "tab:brown"}.get(fam)
+    if fam == "matched":
+        color = "tab:purple" if row["matched"] == 0.5 else "tab:pink"
+    if fam == "direct":
+        label = f"REBOUND direct, {coll}"
+    elif fam == "matched":
+        label = f"REBOUND tree θ={row['theta']:g} (force error of hsim θ={row['matched']:g})"
+    else:
+        label = f"REBOUND tree θ={row['theta']:g}"
+    return color, ("s" if coll == "tree" else "^"), coll == "linetree", label
+
+
+def plot(rows, path, clock="cpu_s"):
+    """Work–precision diagram: per scene, max |energy error| against ``clock`` and against the
+    steps per time unit, and the momentum error against ``clock``."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
     scenes = list(dict.fromkeys(r["scene"] for r in rows))
-    fig, axes = plt.subplots(len(scenes), 2, figsize=(11, 3.6 * len(scenes)), squeeze=False)
+    fig, axes = plt.subplots(len(scenes), 3, figsize=(16, 4.0 * len(scenes)), squeeze=False)
     colors = {0.3: "tab:blue", 0.5: "tab:green", 0.7: "tab:orange", 1.0: "tab:red",
               "direct": "tab:gray"}
+    panels = (("energy_error_max", clock, "max |relative energy error|"),
+              ("energy_error_max", "k", "max |relative energy error|"),
+              ("momentum_error", clock, "momentum error"))
     for row_axes, scene in zip(axes, scenes):
         rs = [r for r in rows if r["scene"] == scene]
-        for ax, key, label in zip(row_axes, ("energy_error_max", "momentum_error"),
-                                  ("max |relative energy error|", "momentum error")):
+        unit = "t_dyn" if scene == "pile" else "t_ff"
+        for ax, (key, xkey, label) in zip(row_axes, panels):
             floor = PLOT_FLOOR[key]  # round-off values (direct summation) sit on the floor
             for theta in sorted({r["theta"] for r in rs if r["code"] == "hsim"}, key=str):
-                pts = sorted((r["k"], r[clock], max(abs(r[key]), floor)) for r in rs
+                pts = sorted((r["k"], r[xkey], max(abs(r[key]), floor)) for r in rs
                              if r["code"] == "hsim" and r["theta"] == theta)
                 ax.plot([p[1] for p in pts], [p[2] for p in pts],
-                        "D:" if theta == "direct" else "o-", ms=4, color=colors.get(theta, "k"),
+                        "D-" if theta == "direct" else "o-", ms=4, color=colors.get(theta, "k"),
                         label="hsim direct" if theta == "direct" else f"hsim θ={theta}")
-                if theta in (0.5, "direct"):
+                if theta in (0.5, "direct") and xkey != "k":
                     for kk, x, y in pts:
                         ax.annotate(f"/{kk}", (x, y), fontsize=6, xytext=(3, -8),
                                     textcoords="offset points", color=colors[theta])
-            groups = sorted({(r["setting"].split()[0], r["theta"]) for r in rs
-                             if r["code"] == "rebound"}, key=lambda g: (g[0], -g[1]))
-            for coll, theta in groups:
-                pts = sorted((r["k"], r[clock], max(abs(r[key]), floor)) for r in rs
-                             if r["code"] == "rebound" and r["theta"] == theta
-                             and r["setting"].split()[0] == coll)
-                if pts:
-                    ax.plot([p[1] for p in pts], [p[2] for p in pts],
-                            ("s" if coll == "tree" else "^") + "--", ms=5,
-                            color="k" if theta == 0.5 else "tab:purple",
-                            mfc="none" if coll == "linetree" else None,
-                            label=f"REBOUND {coll} θ={theta}")
+            groups = {}
+            for r in rs:
+                if r["code"] == "rebound":
+                    groups.setdefault((family(r), r["collision"], r["theta"]), []).append(r)
+            for grp in groups.values():
+                color, marker, hollow, glabel = _rebound_style(grp[0])
+                pts = sorted((r["k"], r[xkey], max(abs(r[key]), floor)) for r in grp)
+                ax.plot([p[1] for p in pts], [p[2] for p in pts], marker + "--", ms=5,
+                        color=color, mfc="none" if hollow else None, label=glabel)
+                if xkey != "k":
                     for kk, x, y in pts:
-                        ax.annotate(f"/{kk}", (x, y), fontsize=7, xytext=(3, 3),
-                                    textcoords="offset points")
+                        ax.annotate(f"/{kk}", (x, y), fontsize=6, xytext=(3, 3),
+                                    textcoords="offset points", color=color)
             ax.set_xscale("log")
             ax.set_yscale("log")
-            ax.set_xlabel(f"{'wall' if clock == 'wall_s' else 'CPU'} time of the run [s]")
+            if xkey == "k":
+                ks = sorted({r["k"] for r in rs})
+                ax.set_xticks(ks, [str(kk) for kk in ks], minor=False)
+                ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+                ref = max(abs(r[key]) for r in rs if r["k"] == ks[0])  # a dt² guide
+                ax.plot(ks, [ref * (ks[0] / kk) ** 2 for kk in ks], ":", color="0.5", lw=1,
+                        label="∝ dt²")
+                ax.set_xlabel(f"kick steps per {unit} (dt = {unit}/k)")
+            else:
+                ax.set_xlabel(f"{'wall' if clock == 'wall_s' else 'CPU'} time of the run [s]")
             ax.set_ylabel(label)
             if any(abs(r[key]) < floor for r in rs):
                 ax.axhline(floor, color="0.6", lw=0.8)
                 ax.annotate(f"below {floor:g} (round-off)", (0.01, floor), fontsize=6,
                             xycoords=("axes fraction", "data"), xytext=(0, 3),
                             textcoords="offset points", color="0.4")
-            ax.set_title(f"{scene}: {label}", fontsize=10)
+            ax.set_title(f"{scene}: {label}" + (" against dt" if xkey == "k" else ""),
+                         fontsize=10)
             ax.grid(True, which="both", alpha=0.3)
-        row_axes[0].legend(fontsize=7)
+        row_axes[1].legend(fontsize=6, loc="lower left")
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
@@ -472,19 +620,38 @@ def grid(spec):
     return list(spec)
 
 
+def cloud_jobs(spec, n, fe):
+    """The cloud runs of one N, as ``(code, theta, k, extra)``, interleaved by k so that hsim
+    and REBOUND runs of the same step follow each other (a shared machine's load then weighs on
+    both alike). REBOUND's ``"match:θ"`` becomes the θ matched to hsim's force error at θ."""
+    jobs = [("hsim", th, k, None) for th, k in grid(spec["hsim"])]
+    jobs += [("hsim", th, k, None) for th, k in spec["hsim_direct"] if n in spec["direct_n"]]
+    for g, coll, k in (spec["rebound"] if fe is not None else []):
+        if g == "direct" and n not in spec["direct_n"]:
+            continue
+        if isinstance(g, str) and g.startswith("match:"):
+            th_h = float(g.split(":")[1])
+            jobs.append(("rebound", fe.match(fe.hsim(th_h)), k, (coll, th_h)))
+        else:
+            jobs.append(("rebound", g, k, (coll, None)))
+    return sorted(jobs, key=lambda j: (j[2], j[0] == "rebound"))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="N = 2000 and a coarse grid")
     ap.add_argument("--json", help="write the rows here (rewritten after every run)")
     ap.add_argument("--png", default="error_vs_runtime.png", help="the figure")
-    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
-                    help="time axis of the figure (default wall)")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="cpu",
+                    help="time axis of the figure and of the comparisons (default cpu)")
     ap.add_argument("--cache", default=str(DEFAULT_CACHE),
                     help=f"settled rubble pile, made if missing (default {DEFAULT_CACHE})")
     ap.add_argument("--no-rebound", action="store_true", help="hsim only")
+    ap.add_argument("--n", help="comma-separated cloud sizes (overrides the grid's)")
     ap.add_argument("--scenes", default="cloud,pile", help="cloud, pile or both")
     args = ap.parse_args(argv)
     spec = QUICK if args.quick else FULL
+    clock = "wall_s" if args.clock == "wall" else "cpu_s"
     scenes = set(args.scenes.split(","))
     have_rebound = False
     if not args.no_rebound:
@@ -495,53 +662,93 @@ def main(argv=None):
         except ImportError:
             print("REBOUND not installed: hsim only (pip install rebound)")
     t_start = time.perf_counter()
-    rows = []
+    rows, matches = [], []
 
-    def add(row):
-        rows.append(row)
-        print(f"  {row['code']:8s} {row['scene']:9s} {row['setting']:32s} wall {row['wall_s']:7.2f}"
-              f" cpu {row['cpu_s']:7.2f}  dE {row['energy_error']:+.2e} "
-              f"(max {row['energy_error_max']:.1e})  dP "
-              f"{row['momentum_error']:.1e}  coll {row['collisions']:8d}  ovl {row['overlaps']}"
-              f" ({row['max_depth']:.2f})  [{time.perf_counter() - t_start:.0f} s]", flush=True)
+    def save():
         if args.json:
-            Path(args.json).write_text(json.dumps(rows, indent=1))
+            Path(args.json).write_text(json.dumps({"rows": rows, "force_match": matches},
+                                                  indent=1))
+
+    def add(row, force_rms):
+        row["force_rms"] = force_rms
+        rows.append(row)
+        print(f"  {row['code']:8s} {row['scene']:8s} {row['setting']:44s} F {force_rms:.1e} "
+              f"cpu {row['cpu_s']:6.2f} wall {row['wall_s']:6.2f}  dE {row['energy_error']:+.2e} "
+              f"(max {row['energy_error_max']:.1e})  dP {row['momentum_error']:.1e}  "
+              f"coll {row['collisions']:7d}  ovl {row['overlaps']} ({row['max_depth']:.2f})  "
+              f"[{time.perf_counter() - t_start:.0f} s]", flush=True)
+        save()
 
     if "cloud" in scenes:
-        for n in spec["cloud_n"]:
+        for n in ([int(x) for x in args.n.split(",")] if args.n else spec["cloud_n"]):
             name = f"cloud{n // 1000}k"
             base, t_ff, rc = cloud_scene(n)
-            fe = force_errors(n, 0.5, have_rebound)
-            print(f"{name}: N = {n}, R = {base['particles']['radius']:.5f}, t_ff = {t_ff:.4f}; "
-                  "RMS tree force error at t = 0, θ = 0.5: "
-                  + ", ".join(f"{c} {v:.1e}" for c, v in fe.items()), flush=True)
-            run_hsim(name, base, t_ff, "t_ff", 0.5, 25, warm=True)
-            extra = spec["hsim_2k"] if n == 2000 else []
-            for theta, k in grid(spec["hsim"]) + extra:
-                add(run_hsim(name, base, t_ff, "t_ff", theta, k))
+            fe = ForceErrors(n)
+            print(f"{name}: N = {n}, R = {base['particles']['radius']:.5f}, t_ff = {t_ff:.4f}")
+            jobs = cloud_jobs(spec, n, fe if have_rebound else None)
+            thetas = sorted({j[1] for j in jobs if j[0] == "hsim" and j[1] != "direct"})
+            print("RMS force error at t = 0 against direct summation (REBOUND's tree θ matched: "
+                  "the largest θ whose error is at most hsim's):")
+            for th in thetas:
+                m = {"scene": name, "theta": th, "hsim": fe.hsim(th)}
+                if have_rebound:
+                    m["rebound_same_theta"] = fe.rebound(th)
+                    m["rebound_theta"] = fe.match(m["hsim"])
+                    m["rebound"] = fe.rebound(m["rebound_theta"])
+                    print(f"  hsim θ = {th}: {m['hsim']:.2e} | REBOUND θ = {th}: "
+                          f"{m['rebound_same_theta']:.2e} | REBOUND θ = {m['rebound_theta']:g}: "
+                          f"{m['rebound']:.2e}")
+                else:
+                    print(f"  hsim θ = {th}: {m['hsim']:.2e}")
+                matches.append(m)
             if have_rebound:
-                for coll, theta, k in spec["rebound"]:
-                    add(run_rebound(name, n, t_ff, rc, coll, k, theta))
+                print(f"  REBOUND direct (gravity = basic): {fe.rebound('direct'):.2e}", flush=True)
+            # warm-up (compilation, caches, the callback), not measured
+            for method in ("tree", "direct"):
+                run_hsim(name, base, t_ff, "t_ff", 0.5 if method == "tree" else "direct", 25,
+                         warm=True)
+            if have_rebound:
+                for g in ("basic", "tree"):
+                    run_rebound(name, n, t_ff, rc, g, "tree", 25, 0.5, warm=True)
+            for code, th, k, extra in jobs:
+                if code == "hsim":
+                    add(run_hsim(name, base, t_ff, "t_ff", th, k), fe.hsim(th))
+                else:
+                    coll, th_h = extra
+                    g = "basic" if th == "direct" else "tree"
+                    add(run_rebound(name, n, t_ff, rc, g, coll, k, None if g == "basic" else th,
+                                    matched=th_h), fe.rebound(th))
     if "pile" in scenes:
         pile = settled_pile(args.cache)
         base, t_dyn = pile_scene(pile)
         print(f"pile: N = {len(pile['mass'])}, settled to t = {float(pile['time'])}, "
               f"t_dyn = {t_dyn:.3f}, measured over {PILE_SPAN} t_dyn", flush=True)
         run_hsim("pile", base, t_dyn, "t_dyn", 0.5, 25, warm=True)
+        pos, m = base["particles"]["position"], base["particles"]["mass"]
+        exact = gravity.accelerations(np.array(pos), np.array(m), method="direct")
         for theta, k in grid(spec["pile"]):
-            add(run_hsim("pile", base, t_dyn, "t_dyn", theta, k))
+            tree = gravity.accelerations(np.array(pos), np.array(m), method="tree", theta=theta)
+            f_rms = float(np.sqrt(np.mean((np.linalg.norm(tree - exact, axis=1)
+                                           / np.linalg.norm(exact, axis=1)) ** 2)))
+            add(run_hsim("pile", base, t_dyn, "t_dyn", theta, k), f_rms)
 
     print()
     print(table(rows))
+    what = "CPU" if clock == "cpu_s" else "wall"
     for scene in dict.fromkeys(r["scene"] for r in rows):
-        lines = equal_error(rows, scene)
-        if lines:
-            print(f"\n{scene}: hsim at equal (or lower) energy error, wall time:")
-            print("\n".join(lines))
-            print(f"{scene}: the same in CPU time:")
-            print("\n".join(equal_error(rows, scene, "cpu_s")))
+        lines, ratios = equal_error(rows, scene, clock)
+        if not lines:
+            continue
+        print(f"\n{scene}: hsim's cheapest run at equal (or lower) max |energy error|, "
+              f"{what} time:")
+        print("\n".join(lines))
+        for fam, rs in ratios.items():
+            print(f"{scene}: REBOUND {fam} gravity / hsim at equal or better error: "
+                  f"{min(rs):.1f}-{max(rs):.1f}x ({len(rs)} REBOUND runs)")
+        print(f"\n{scene}: the same dt, gravity matched in accuracy ({what} time):")
+        print("\n".join(same_step(rows, scene, clock)))
     if rows:
-        plot(rows, args.png, "wall_s" if args.clock == "wall" else "cpu_s")
+        plot(rows, args.png, clock)
         print(f"\nfigure: {args.png}; total {time.perf_counter() - t_start:.0f} s")
     return 0
 
