@@ -5,7 +5,6 @@ import sys
 
 import numpy as np
 
-from .engine.events import COLLISIONS
 from .errors import SceneError
 
 
@@ -162,11 +161,8 @@ class _Bar:
 
 
 def _collisions(sim):
-    """Collisions so far, cheaply (the body engine of aggregates has no ``system``)."""
-    system = getattr(sim, "system", None)
-    if system is not None:
-        return int(system.counters[COLLISIONS])
-    return int(sim.diagnostics(overlap=False)["collisions"])
+    """Collisions so far, cheaply."""
+    return sim.engine.counts()["collisions"]
 
 
 def _progress(sim, until, disabled):

@@ -4,7 +4,7 @@
 parameter vector the kernels read and the elastic parameters a TC collision uses, and turns the
 loop's raw report into the dictionary users see (:meth:`CollapseRule.report`).
 
-Why these criteria: in an inelastic collapse (McNamara & Young 1992; REFERENCE.md §3) gaps,
+Why these criteria: in an inelastic collapse (McNamara & Young 1992; `docs/theory.md` §3) gaps,
 relative speeds and the times between collisions of the particles involved shrink geometrically,
 so a particle soon collides many times in a row within a vanishing window, or at approach
 speeds below what double precision resolves against the particles' own speeds. ``burst`` such

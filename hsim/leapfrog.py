@@ -2,13 +2,13 @@
 
 A step of length ``h`` is: half-kick ``v += a(x) h/2``, drift for ``h`` with the event engine
 (every collision exact along straight lines), half-kick ``v += a(x') h/2``. The driver
-(:class:`hsim.simulation.Simulation`) schedules a *kick* system event at the end of each step;
-there the closing half-kick is applied first, frames and checkpoints are written from the
+(:class:`hsim.Simulation`) schedules a *kick* system event (:class:`hsim.schedule.Kick`) at the
+end of each step; there the closing half-kick is applied first, frames and checkpoints are written from the
 synchronised (closed) velocities, and then the next step is opened. A run that ends on a kick
 stays closed, and the next ``run`` opens the step again from the same positions, so an
 interrupted and resumed run is bit for bit the uninterrupted one.
 
-The energy error of the scheme is ``O(h²)`` (REFERENCE.md §7). With ``dt: {eta: η}`` the step
+The energy error of the scheme is ``O(h²)`` (`docs/theory.md` §7). With ``dt: {eta: η}`` the step
 is ``η / √(G ρ_max)``, chosen afresh at every kick.
 """
 
@@ -16,7 +16,7 @@ is ``η / √(G ρ_max)``, chosen afresh at every kick.
 class KickClock:
     """Gravity settings and the leapfrog's step state (the current step, whether it is open,
     the next kick, the closed steps), shared by sphere runs (:class:`Leapfrog`) and aggregate
-    runs (:mod:`hsim.aggregates.simulation`, whose kicks act on bodies)."""
+    runs (:mod:`hsim.aggregates.bodies`, whose kicks act on bodies)."""
 
     def __init__(self, cfg):
         from . import gravity  # only scenes with gravity import (and compile) the tree

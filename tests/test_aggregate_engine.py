@@ -1,22 +1,26 @@
 """The body-level event engine of sticking and bouncing rigid aggregates (hsim.aggregates.engine,
-hsim.aggregates.simulation; issue 7 items 2 and 3, REFERENCE.md §6).
+hsim.aggregates.bodies, driven by hsim.Simulation; docs/theory.md §6).
 
 Physics checked: the analytic outcome of a two-monomer stick (centre-of-mass velocity, spin,
 inertia, orientation afterwards), conservation of mass, momentum and total (orbital + spin)
 angular momentum over gas runs with sticking and with bouncing, energy conservation of e = 1
 bounces, no interpenetration of different bodies at any frame, cluster growth, periodic images.
 Checkpoints: a run resumed from a checkpoint file or an H5MD trajectory (resume=True) ends bit for
-bit as the uninterrupted one. Gravity (issue 7 item 4): momentum and angular momentum of sticking
+bit as the uninterrupted one. Gravity: momentum and angular momentum of sticking
 clouds to 1e-13, the analytic force and torque of a point mass on a dumbbell, the O(dt²) energy
 error of an orbit, clouds that stick without overlaps.
 """
+import dataclasses
 import itertools
 import math
 
 import numpy as np
 import pytest
 
-from hsim.aggregates.simulation import AggregateSimulation, aggregate_info
+from hsim import Simulation
+from hsim.aggregates.bodies import BodyArrays, BodyEngine
+from hsim.io.info import aggregate_info
+from hsim.scene import load_scene
 from hsim.errors import SceneError, SimulationError
 
 TOL = 1e-13
@@ -24,7 +28,7 @@ TOL = 1e-13
 
 def _pair(b, m2=2.0, model=None):
     """Monomer 0 (mass 1) at the origin moving +x, monomer 1 (mass m2) at (3, b) moving −x."""
-    return AggregateSimulation(dict(
+    return Simulation(dict(
         dimension=3, box={"kind": "open"},
         particles={"position": [[0, 0, 0], [3, b, 0]], "velocity": [[1, 0, 0], [-1, 0, 0]],
                    "radius": 0.5, "mass": [1.0, m2]},
@@ -50,7 +54,7 @@ def _lattice_gas(dim, n, phi, seed):
 
 def _gas(dim, n, phi, collisions, seed=3):
     pos, vel, side = _lattice_gas(dim, n, phi, seed)
-    return AggregateSimulation(dict(
+    return Simulation(dict(
         dimension=dim, box={"kind": "periodic", "size": [side] * dim},
         particles={"position": pos.tolist(), "velocity": vel.tolist(), "radius": 0.5},
         collisions=collisions, run={"until": 100.0}), observe_every=10.0)
@@ -159,7 +163,7 @@ def test_open_cloud_conserves_plain_angular_momentum():
     pos = np.array([[x, y, z] for x in g for y in g for z in g], float) - g.mean()
     pos += rng.uniform(-0.4, 0.4, pos.shape)
     vel = -0.15 * pos + rng.normal(0, 0.5, pos.shape) + [0.3, 0, 0]
-    sim = AggregateSimulation(dict(
+    sim = Simulation(dict(
         dimension=3, box={"kind": "open"}, particles={"position": pos.tolist(),
                                                       "velocity": vel.tolist(), "radius": 0.5},
         collisions={"model": "stick", "stick_below": 1.5, "e": 0.8}, run={"until": 40.0}))
@@ -172,7 +176,7 @@ def test_open_cloud_conserves_plain_angular_momentum():
          + b["angular_momentum"].sum(axis=0))
     scale = np.sum(np.linalg.norm(np.cross(pos, vel), axis=1))
     assert np.abs(L - L0).max() < TOL * scale
-    assert np.all(sim.a["lcorr"] == 0.0)
+    assert np.all(sim.engine.a.lcorr == 0.0)
     s = sim.summary()
     assert s["merges"] > 20 and s["bounces"] > 20
 
@@ -186,7 +190,7 @@ def test_periodic_image_contact_matches_unwrapped():
                         [10.0, 10.0, 10.0]])
         pos[:, 0] = (pos[:, 0] + shift) % 20.0
         vel = [[0.3, 0, 0], [-0.3, 0.1, 0], [0.6, 0, 0], [0, 0, 0]]
-        sim = AggregateSimulation(dict(
+        sim = Simulation(dict(
             dimension=3, box={"kind": "periodic", "size": [20.0, 20.0, 20.0]},
             particles={"position": pos.tolist(), "velocity": vel, "radius": 0.5},
             collisions={"model": "stick"}, run={"until": 20.0}))
@@ -218,25 +222,26 @@ def test_bad_scenes_name_the_field():
                 particles={"position": [[0, 0, 0], [3, 0, 0]], "velocity": [[1, 0, 0], [0, 0, 0]]},
                 run={"until": 1.0})
     with pytest.raises(SceneError, match=r"collisions\.e: got nothing"):
-        AggregateSimulation(dict(base, collisions={"model": "stick", "stick_below": 0.5}))
+        Simulation(dict(base, collisions={"model": "stick", "stick_below": 0.5}))
     with pytest.raises(SceneError, match=r"collisions\.e: got 0\.3"):
-        AggregateSimulation(dict(base, collisions={"model": "stick", "e": 0.3}))
+        Simulation(dict(base, collisions={"model": "stick", "e": 0.3}))
     with pytest.raises(SceneError, match=r"collisions\.e: got 1\.5"):
-        AggregateSimulation(dict(base, collisions={"model": "aggregate_bounce", "e": 1.5}))
+        Simulation(dict(base, collisions={"model": "aggregate_bounce", "e": 1.5}))
     with pytest.raises(SceneError, match=r"box\.kind: got 'walls'"):
-        AggregateSimulation(dict(base, box={"kind": "walls", "size": [10, 10, 10]},
+        Simulation(dict(base, box={"kind": "walls", "size": [10, 10, 10]},
                                  collisions={"model": "stick"}))
     with pytest.raises(SceneError, match=r"dimension: got 1"):
-        AggregateSimulation(dict(base, dimension=1, collisions={"model": "stick"},
-                                 particles={"position": [[0], [3]], "velocity": [[1], [0]]}))
+        Simulation(dict(base, dimension=1, collisions={"model": "stick"},
+                        particles={"position": [[0], [3]], "velocity": [[1], [0]]}))
     with pytest.raises(SceneError, match=r"collisions\.model: got 'elastic'"):
-        AggregateSimulation(dict(base, collisions={"model": "elastic"}))
+        BodyEngine.check(load_scene(dict(base, collisions={"model": "elastic"})))
+    assert Simulation(dict(base, collisions={"model": "elastic"})).engine_name == "fast"
 
 
 def test_output_frames_and_info(tmp_path):
     path = tmp_path / "agg.h5"
     pos, vel, side = _lattice_gas(3, 300, 0.004, 4)
-    sim = AggregateSimulation(dict(
+    sim = Simulation(dict(
         dimension=3, box={"kind": "periodic", "size": [side] * 3},
         particles={"position": pos.tolist(), "velocity": vel.tolist(), "radius": 0.5},
         collisions={"model": "stick"}, run={"until": 40.0},
@@ -270,9 +275,9 @@ def _assert_same_state(a, b):
     ba, bb = a.bodies, b.bodies
     for k in ("id", "position", "quaternion", "angular_momentum", "spin", "inertia"):
         assert np.array_equal(ba[k], bb[k]), k
-    for k, v in a.a.items():
-        if k not in ("cand_j", "cand_tb", "cand_d", "report"):  # scratch
-            assert np.array_equal(v, b.a[k]), k
+    for f in dataclasses.fields(BodyArrays):
+        if f.name not in ("cand_j", "cand_tb", "cand_d", "report"):  # scratch
+            assert np.array_equal(getattr(a.engine.a, f.name), getattr(b.engine.a, f.name)), f.name
     assert a.time == b.time and a.frame == b.frame
 
 
@@ -289,7 +294,7 @@ def _cloud(n, seed, spin=0.1, sigma=0.05, dim=3, dt=0.02, radius=6.0, **extra):
     vel = sigma * rng.normal(size=pos.shape)
     vel[:, 0] -= spin * pos[:, 1]
     vel[:, 1] += spin * pos[:, 0]
-    return AggregateSimulation(dict(
+    return Simulation(dict(
         dimension=dim, box={"kind": "open"},
         particles={"position": pos.tolist(), "velocity": vel.tolist(), "radius": 0.5},
         collisions={"model": "stick"}, gravity={"G": 1.0, "method": "direct", "dt": dt},
@@ -305,7 +310,7 @@ def test_checkpoint_resume_is_bit_for_bit(tmp_path):
     part.run(until=30.0)
     path = tmp_path / "agg.ckpt"
     part.save_checkpoint(path)
-    resumed = AggregateSimulation.from_checkpoint(path)
+    resumed = Simulation.from_checkpoint(path)
     assert resumed.time == 30.0 and resumed.n_bodies == part.n_bodies
     assert resumed.diagnostics()["merges"] == part.diagnostics()["merges"] > 0
     assert resumed.run(until=60.0) == "completed"
@@ -321,8 +326,8 @@ def test_checkpoint_of_another_run_is_refused(tmp_path):
     del ck["per_particle"]["agg_X"]
     from hsim.io.checkpoint import save_checkpoint
     save_checkpoint(tmp_path / "x.ckpt", ck)
-    with pytest.raises(ValueError, match="not a checkpoint of an aggregate run"):
-        AggregateSimulation.from_checkpoint(tmp_path / "x.ckpt")
+    with pytest.raises(ValueError, match="not written by an aggregate run"):
+        Simulation.from_checkpoint(tmp_path / "x.ckpt")
 
 
 def _h5_datasets(path):
@@ -352,7 +357,7 @@ def test_h5md_resume_rewrites_identical_frames(tmp_path, monkeypatch, kind):
                "checkpoint_every": 10.0 if kind == "periodic_gas" else 1.0}
         if kind == "periodic_gas":
             pos, vel, side = _lattice_gas(3, 200, 0.004, 7)
-            return AggregateSimulation({
+            return Simulation({
                 "dimension": 3, "box": {"kind": "periodic", "size": [side] * 3},
                 "particles": {"position": pos.tolist(), "velocity": vel.tolist(),
                               "radius": 0.5},
@@ -370,7 +375,7 @@ def test_h5md_resume_rewrites_identical_frames(tmp_path, monkeypatch, kind):
     part.attach_output()
     part.run(until=t_kill)
     part.close()
-    resumed = AggregateSimulation.from_checkpoint(b)
+    resumed = Simulation.from_checkpoint(b)
     assert resumed.time == (20.0 if kind == "periodic_gas" else 2.0)
     if kind != "periodic_gas":
         assert resumed.gravity.open == (kind == "gravity_mid_step")
@@ -387,13 +392,13 @@ def test_h5md_resume_rewrites_identical_frames(tmp_path, monkeypatch, kind):
     assert len(da["particles/trajectory/position/value"]) == 9
 
 
-def test_simulation_from_checkpoint_dispatches(tmp_path):
+def test_simulation_from_checkpoint_chooses_the_body_engine(tmp_path):
     import hsim
     sim = _gas(3, 100, 0.004, {"model": "stick"})
     sim.run(until=10.0)
     sim.save_checkpoint(tmp_path / "g.ckpt")
     again = hsim.Simulation.from_checkpoint(tmp_path / "g.ckpt")
-    assert isinstance(again, AggregateSimulation)
+    assert isinstance(again.engine, BodyEngine)
     _assert_same_state(sim, again)
 
 
@@ -405,7 +410,7 @@ def test_gravity_cloud_sticks_and_conserves(dim, spin, sigma):
     momentum and total angular momentum stay to 1e-13 (pair forces are equal and opposite,
     central, and summed per body into a force and a torque); different bodies never overlap;
     the energy error stays small (kick–drift–kick, O(dt²) but O(dt) per merge inside a step,
-    see the module docstring of hsim.aggregates.simulation)."""
+    see the module docstring of hsim.aggregates.bodies)."""
     n = 40 if dim == 3 else 30
     sim = _cloud(n, 1, spin=spin, sigma=sigma, dim=dim, radius=6.0 if dim == 3 else 5.0)
     nb = [sim.n_bodies]
@@ -449,7 +454,7 @@ def _dimer_and_mass(dim=3):
     vel = [[0.2, 1.2, 0.0], [-0.2, 0.8, 0.0], [0.0, -0.2, 0.0]]
     if dim == 2:
         pos, vel = [p[:2] for p in pos], [v[:2] for v in vel]
-    sim = AggregateSimulation({
+    sim = Simulation({
         "dimension": dim, "box": {"kind": "open"},
         "particles": {"position": pos, "velocity": vel, "radius": 0.5,
                       "mass": [1.0, 1.0, 10.0]},

@@ -1,6 +1,6 @@
 """Rigid aggregates and ballistic growth (hsim.aggregates).
 
-REFERENCE.md §6 and the module docstrings of :mod:`hsim.aggregates.rigid`,
+docs/theory.md §6 and the module docstrings of :mod:`hsim.aggregates.rigid`,
 :mod:`~hsim.aggregates.contact` and :mod:`~hsim.aggregates.growth`:
 
 - a torque-free rigid body obeys Euler's equations. For ``I1 < I2 < I3`` and ``M² > 2 E I2`` the

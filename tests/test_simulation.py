@@ -157,7 +157,7 @@ def test_a_trajectory_without_anchors_still_resumes_bit_for_bit(make_gas, tmp_pa
     sync) is continued the same way: cut and resumed at t = 3, it ends as run straight on."""
     import shutil
     legacy = hsim.Simulation(output_scene(make_gas, tmp_path / "legacy.h5"))
-    legacy._keeps_anchors = False  # write as an hsim from before checkpoints carried them
+    legacy.engine._keeps_anchors = False  # write as an hsim from before checkpoints carried them
     legacy.attach_output()
     assert legacy.run(until=2.0) == "completed"
     legacy.close()
@@ -198,8 +198,8 @@ def test_an_event_budget_is_one_loop_call_where_refreshes_dominate(make_gas, mon
     scene = make_gas(2, "periodic", "elastic", n=100, seed=2, phi=0.002)
     sim = hsim.Simulation(scene)
     calls = []
-    run = sim.engine.run
-    monkeypatch.setattr(sim.engine, "run", lambda *a: calls.append(a) or run(*a))
+    run = sim.engine.loop.run
+    monkeypatch.setattr(sim.engine.loop, "run", lambda *a: calls.append(a) or run(*a))
     for k in range(1, 6):
         assert sim.run(events=50) == "max_events"
         assert sim.system.counters[0] == 50 * k

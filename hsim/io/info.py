@@ -63,7 +63,6 @@ def _merged_text(path: str, header: dict) -> str:
 
 def _aggregates_text(path: str) -> str:
     """Bodies, the largest and the mean cluster at the first and the last frame."""
-    from ..aggregates.simulation import aggregate_info
     a = aggregate_info(path)
     if not a["frames"]:
         return "  aggregates: no frames"
@@ -73,6 +72,36 @@ def _aggregates_text(path: str) -> str:
             f"{a['mean_cluster_size'][-1]:.3g} at t = {a['time'][1]:.6g}\n"
             f"  cluster sizes (size:count) at the last frame: {sizes}"
             + (" ..." if len(a["cluster_sizes"]) > 12 else ""))
+
+
+def aggregate_info(path: str | os.PathLike) -> dict:
+    """Aggregate statistics of an H5MD trajectory of a run of rigid aggregates
+    (:mod:`hsim.aggregates.bodies`): ``frames``, ``n_spheres``, ``time`` (first, last),
+    ``n_bodies`` per frame, ``largest_cluster`` and ``mean_cluster_size`` (N/n_bodies) per
+    frame, and ``cluster_sizes`` ({size: count}) of the last frame. Raises ``ValueError`` if
+    the file has no per-frame ``body`` element."""
+    with open_for_read(path) as f:
+        traj = f["particles/trajectory"]
+        if "body" not in traj:
+            raise ValueError(f"{path}: no particles/trajectory/body (not an aggregate run)")
+        nf = min(len(traj["position/time"]), len(traj["body/value"]))
+        times = traj["position/time"][:nf]
+        body = traj["body/value"][:nf]
+    n_bodies, largest, mean = [], [], []
+    for row in body:
+        _, counts = np.unique(row, return_counts=True)
+        n_bodies.append(len(counts))
+        largest.append(int(counts.max()))
+        mean.append(float(body.shape[1] / len(counts)))
+    last = {}
+    if nf:
+        _, counts = np.unique(body[-1], return_counts=True)
+        sizes, k = np.unique(counts, return_counts=True)
+        last = {int(s): int(c) for s, c in zip(sizes, k)}
+    return {"frames": int(nf), "n_spheres": int(body.shape[1]) if nf else 0,
+            "time": [float(times[0]), float(times[-1])] if nf else [],
+            "n_bodies": n_bodies, "largest_cluster": largest, "mean_cluster_size": mean,
+            "cluster_sizes": last}
 
 
 def _describe_checkpoint(path: str) -> str:

@@ -1,0 +1,760 @@
+"""The rigid-body engine: sticking or bouncing aggregates behind the engine protocol.
+
+Scenes whose ``collisions.model`` is ``stick`` or ``aggregate_bounce`` run on bodies, not
+spheres (:mod:`.engine`, the compiled kernels): every sphere starts as a monomer body, sticking
+contacts merge bodies into rigid aggregates (mass, momentum and angular momentum conserved;
+Richardson 1995, ``docs/theory.md`` §6), bouncing contacts use the inverse-inertia impulse law,
+and between events bodies move torque-free. :class:`BodyEngine` implements
+:mod:`hsim.engine.protocol` on the arrays of :class:`BodyArrays`; :class:`hsim.Simulation`
+drives it as it drives spheres.
+
+**Checkpoints** (:meth:`BodyEngine.checkpoint`, :mod:`hsim.io.checkpoint`) hold the engine's
+whole state verbatim: every body array, the member pool (``2N`` rows stored as
+``(N, 2, ...)``), the predicted events and the heap, the counters and parameters, as
+per-particle ``agg_<name>``. A run resumed from one therefore continues bit for bit: a
+checkpoint is taken at a system time, after the sync, and the pending predictions made before it
+are the ones the uninterrupted run goes on with. The cluster-size history of a resumed run starts
+at the checkpoint (the H5MD frames keep the body ids of every frame).
+
+**Gravity** (``gravity: {G, method, theta, dt}``, open box; ``docs/theory.md`` §7, Richardson et
+al. 2000): kick–drift–kick. At a kick every member sphere ``k`` gets ``a_k`` from
+:func:`hsim.gravity.accelerations` (members carry their own masses), summed per body into
+``F_b = Σ m_k a_k`` and ``τ_b = Σ (x_k − X_b) × m_k a_k`` (:func:`.engine.body_forces`); the
+half-kick is ``V_b += F_b/m_b · h/2``, ``L_b += τ_b · h/2`` (world frame). The drift between kicks
+is the event engine: exact contacts, torque-free rotation. This is the splitting of
+Dullweber, Leimkuhler & McLachlan (1997) with exact free flights, so the energy error is
+``O(h²)``. The potential energy reported is the inter-body one,
+``W = −G Σ_{k<l, different bodies} m_k m_l/r_kl``; the pairs inside bodies
+(``internal_potential_energy``) are constant between merges, and a merge moves the pairs
+between the two bodies from ``W`` into it, so the conserved total is
+``K + W + W_int + E_dissipated``.
+
+Example::
+
+    import hsim
+    sim = hsim.Simulation("configs/aggregation_gas.yaml")
+    sim.run(until=20.0)
+    print(sim.summary()["largest_cluster"], sim.engine.cluster_size_distribution()[-1]["mean_size"])
+"""
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from hsim.boundary import KINDS, PERIODIC
+from hsim.engine import protocol as P
+from hsim.errors import SceneError, SimulationError
+from hsim.leapfrog import KickClock
+
+from . import engine as E
+from .rotation import THETA_STEP
+
+MODELS = ("stick", "aggregate_bounce")
+CHUNK = 200_000  # contacts per call of the compiled loop between progress calls
+MAX_ITER = 1_000_000  # conservative-advancement steps before the narrow phase gives up
+OBSERVABLES = ("kinetic_energy", "rotational_energy", "momentum", "energy_dissipated",
+               "n_bodies", "largest_cluster", "energy_error", "angular_momentum_error")
+GRAVITY_OBSERVABLES = ("potential_energy", "internal_potential_energy", "total_energy")
+# fields a checkpoint stores verbatim as agg_<name>: one row per body slot (N of them) ...
+BODY_ARRAYS = ("X", "Xu", "V", "q", "L", "I", "m", "rho", "tloc", "alive", "start", "cnt", "ver",
+               "owner", "ev_t", "ev_code", "ev_pver", "ev_ma", "ev_mb", "heap", "hkey", "hpos")
+# ... and the member pool, 2N rows, stored as (N, 2, ...)
+POOL_ARRAYS = ("pool_off", "pool_rad", "pool_sph")
+GRAVITY_STATE = ("gravity_step", "gravity_next_kick", "gravity_open", "gravity_kicks")
+
+
+@dataclass
+class BodyArrays:
+    """Every array of the body engine (:mod:`.engine`'s array protocol), for ``N`` spheres and
+    as many body slots. Vectors have 3 columns (``z = 0`` in 2D); int arrays are int64."""
+
+    # -- bodies, one row per slot
+    X: np.ndarray  # (N, 3) centre of mass, wrapped into a periodic box
+    Xu: np.ndarray  # (N, 3) centre of mass, unwrapped (angular momentum bookkeeping)
+    V: np.ndarray  # (N, 3) velocity of the centre of mass
+    q: np.ndarray  # (N, 4) orientation quaternion, body → world
+    L: np.ndarray  # (N, 3) angular momentum about the centre of mass (world frame)
+    I: np.ndarray  # (N, 3) principal moments of inertia
+    m: np.ndarray  # (N,) mass
+    rho: np.ndarray  # (N,) bounding radius about the centre of mass
+    tloc: np.ndarray  # (N,) local time the body's state is at
+    alive: np.ndarray  # (N,) 1 for a live body, 0 for a slot merged away
+    start: np.ndarray  # (N,) first pool row of the body's members
+    cnt: np.ndarray  # (N,) number of members
+    ver: np.ndarray  # (N,) version, bumped at every change (lazy invalidation)
+    # -- member pool, 2N rows (a merged block is appended at iparams[I_TOP])
+    pool_off: np.ndarray  # (2N, 3) member offsets in the body frame
+    pool_rad: np.ndarray  # (2N,) member radii
+    pool_sph: np.ndarray  # (2N,) member sphere index (-1 for an empty row)
+    owner: np.ndarray  # (N,) the body each sphere belongs to
+    # -- predicted events and the indexed heap (hsim.engine.queue)
+    ev_t: np.ndarray  # (N,) time of the body's next event
+    ev_code: np.ndarray  # (N,) partner body, or REFRESH / NO_EVENT
+    ev_pver: np.ndarray  # (N,) the partner's version when predicted
+    ev_ma: np.ndarray  # (N,) member of this body in the contact
+    ev_mb: np.ndarray  # (N,) member of the partner in the contact
+    heap: np.ndarray  # (N,) heap of body slots
+    hkey: np.ndarray  # (N,) heap keys (event times)
+    hpos: np.ndarray  # (N,) position of each slot in the heap
+    # -- box, parameters and accounting
+    box: np.ndarray  # (3,) periodic side lengths (ones for an open box)
+    params: np.ndarray  # (NPARAM,) e, e_t, stick_below, tolerance, rotation step, margin
+    iparams: np.ndarray  # (NIPARAM,) model, rough, dimension, boundary, pool top, max iterations
+    counters: np.ndarray  # (NCOUNT,) int64, named by engine.COUNTER_NAMES
+    accum: np.ndarray  # (NACCUM,) dissipated energy
+    lcorr: np.ndarray  # (3,) angular momentum of interactions across periodic images
+    report: np.ndarray  # (NREPORT,) where a TOO_BIG or NARROW_STALLED status happened
+    # -- scratch of the narrow phase
+    cand_j: np.ndarray  # (N,) candidate partners
+    cand_tb: np.ndarray  # (N,) their broad-phase times
+    cand_d: np.ndarray  # (N, 3) their minimum-image separations
+
+    @classmethod
+    def monomers(cls, position, velocity, radius, mass, dim, kappa):
+        """Every sphere a body of its own, at rest in its frame (no events predicted yet)."""
+        n = len(position)
+        X = np.zeros((n, 3))
+        X[:, :dim] = position
+        V = np.zeros((n, 3))
+        V[:, :dim] = velocity
+        q = np.zeros((n, 4))
+        q[:, 0] = 1.0
+        pool_rad = np.zeros(2 * n)
+        pool_rad[:n] = radius
+        pool_sph = np.full(2 * n, -1, dtype=np.int64)
+        pool_sph[:n] = np.arange(n)
+        ints = {k: np.zeros(n, dtype=np.int64)
+                for k in ("ev_code", "ev_pver", "ev_ma", "ev_mb", "heap", "hpos")}
+        return cls(
+            X=X, Xu=X.copy(), V=V, q=q, L=np.zeros((n, 3)),
+            I=np.repeat((kappa * mass * radius ** 2)[:, None], 3, axis=1),
+            m=mass.copy(), rho=radius.copy(), tloc=np.zeros(n),
+            alive=np.ones(n, dtype=np.int64), start=np.arange(n, dtype=np.int64),
+            cnt=np.ones(n, dtype=np.int64), ver=np.zeros(n, dtype=np.int64),
+            pool_off=np.zeros((2 * n, 3)), pool_rad=pool_rad, pool_sph=pool_sph,
+            owner=np.arange(n, dtype=np.int64), ev_t=np.full(n, np.inf), hkey=np.zeros(n),
+            box=np.ones(3), params=np.zeros(E.NPARAM),
+            iparams=np.zeros(E.NIPARAM, dtype=np.int64),
+            counters=np.zeros(E.NCOUNT, dtype=np.int64), accum=np.zeros(E.NACCUM),
+            lcorr=np.zeros(3), report=np.zeros(E.NREPORT), cand_j=np.zeros(n, dtype=np.int64),
+            cand_tb=np.zeros(n), cand_d=np.zeros((n, 3)), **ints)
+
+    def run_args(self):
+        """The arrays of :func:`.engine.run`, in its order (every field)."""
+        return tuple(getattr(self, f.name) for f in fields(self))
+
+    def predict_args(self):
+        """The arrays of :func:`.engine.predict_all` after ``now``."""
+        return (self.X, self.Xu, self.V, self.q, self.L, self.I, self.m, self.rho, self.tloc,
+                self.alive, self.start, self.cnt, self.ver, self.pool_off, self.pool_rad,
+                self.ev_t, self.ev_code, self.ev_pver, self.ev_ma, self.ev_mb, self.box,
+                self.params, self.iparams, self.counters, self.cand_j, self.cand_tb, self.cand_d,
+                self.heap, self.hkey, self.hpos)
+
+    def sync_args(self):
+        """The arrays of :func:`.engine.sync_all` after ``t``."""
+        return (self.X, self.Xu, self.V, self.q, self.L, self.I, self.tloc, self.alive,
+                self.box, self.params, self.iparams)
+
+    def member_args(self):
+        """The arrays of :func:`.engine.member_state` before ``pos, vel``."""
+        return (self.X, self.V, self.q, self.L, self.I, self.alive, self.start, self.cnt,
+                self.pool_off, self.pool_sph)
+
+
+class BodyEngine:
+    """Rigid aggregates of one scene (module docstring).
+
+    ``BodyEngine(scene, particles, checkpoint=None, *, loop=None, resolver=None,
+    log_capacity=0, observe_every=None)``: ``scene`` has ``collisions.model`` ``stick`` or
+    ``aggregate_bounce``, dimension 2 or 3 and an open or periodic box; ``particles`` its
+    :class:`~hsim.scene.ParticleData` (``None`` when continuing from ``checkpoint``). ``loop``
+    may only be ``None`` or ``"fast"`` (there is one body engine); ``resolver`` and
+    ``log_capacity`` must stay at their defaults. ``observe_every``: time between records of
+    :meth:`cluster_size_distribution` (default ``output.every``, else ``run.until/50``; a
+    resumed run keeps the value of the run it continues).
+    """
+
+    name = "aggregate"
+    writing = False  # a trajectory is attached (set by the driver): set_gravity refuses then
+
+    def __init__(self, scene, particles, checkpoint=None, *, loop=None, resolver=None,
+                 log_capacity=0, observe_every=None):
+        self.check(scene, loop=loop, resolver=resolver, log_capacity=log_capacity)
+        self.scene = sc = scene
+        self.gravity = _BodyLeapfrog(sc.gravity) if sc.gravity is not None else None
+        self.time = 0.0
+        self.observations = 0
+        self._history = []
+        ck = checkpoint
+        if ck is None:
+            p = particles
+            self._build(p.position, p.velocity, p.radius, p.mass, p.box_size)
+        else:
+            if "agg_X" not in ck["per_particle"]:
+                raise ValueError("checkpoint: no per-particle agg_X for a scene of "
+                                 f"collisions.model {sc.collisions.model} (not written by an aggregate run)")
+            acc = ck["accumulators"]
+            box = (None if sc.box.kind != "periodic"
+                   else np.array([acc[f"box_{k}"] for k in range(sc.dimension)]))
+            self._build(ck["position"], ck["velocity"], ck["radius"], ck["mass"], box,
+                        predict=False)
+            self.restore(ck)
+            if observe_every is None:
+                observe_every = None if math.isnan(acc["observe_every"]) else acc["observe_every"]
+        if observe_every is None and ck is None:
+            observe_every = (sc.output.every if sc.output is not None else
+                             sc.run.until / 50 if sc.run.until is not None else None)
+        if observe_every is not None and not (math.isfinite(observe_every)
+                                              and observe_every > 0):
+            raise ValueError(f"observe_every: got {observe_every!r}; expected a positive time")
+        self.observe_every = observe_every
+        if ck is None:
+            d = self.diagnostics(overlap=False)
+            self.energy_initial = d["total_energy"]
+            self.momentum_initial = d["momentum"].copy()
+            self.angular_momentum_initial = d["angular_momentum"].copy()
+            self._p_scale = d["momentum_scale"]
+            self._l_scale = d["angular_momentum_scale"]
+        self.record()
+
+    # -- construction ------------------------------------------------------------------------
+    @staticmethod
+    def check(scene, loop=None, resolver=None, log_capacity=0, observe_every=None):
+        """Refuse what the body engine cannot run (before any particle is built), naming the key."""
+        sc = scene
+        c = sc.collisions
+        if c.model not in MODELS:
+            raise SceneError("collisions.model", c.model, "stick or aggregate_bounce for the "
+                             "body engine (other models run on spheres)")
+        if loop not in (None, "fast"):
+            raise ValueError(f"engine: got {loop!r}; expected fast (the one aggregate engine)")
+        if resolver is not None:
+            raise ValueError(f"resolver: got {resolver!r}; expected None (aggregates take their "
+                             "collision law from collisions.model)")
+        if log_capacity:
+            raise ValueError(f"log_capacity: got {log_capacity!r}; expected 0 (no collision log "
+                             "for aggregates)")
+        if sc.dimension == 1:
+            raise SceneError("dimension", 1, f"2 or 3 for collisions.model {c.model} (rigid "
+                             "aggregates need a plane or space to spin in)")
+        if sc.box.kind == "walls":
+            raise SceneError("box.kind", "walls", f"open or periodic for collisions.model "
+                             f"{c.model}")
+        if sc.gravity is not None and sc.box.kind != "open":  # the scene refuses periodic too
+            raise SceneError("gravity", sc.gravity.model_dump(),
+                             f"an open box for gravity with collisions.model {c.model}")
+
+    def _build(self, position, velocity, radius, mass, box_size, predict=True):
+        sc = self.scene
+        dim = sc.dimension
+        position = np.asarray(position, dtype=np.float64)
+        n = len(position)
+        radius = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,))
+        mass = np.broadcast_to(np.asarray(mass, dtype=np.float64), (n,))
+        self.n = n
+        self.dim = dim
+        self.bc = KINDS[sc.box.kind]
+        kappa = getattr(sc.collisions, "inertia_factor", None)
+        kappa = (0.4 if dim == 3 else 0.5) if kappa is None else float(kappa)
+        self.kappa = kappa
+        self.sphere_radius = np.ascontiguousarray(radius, dtype=np.float64)
+        self.sphere_mass = np.ascontiguousarray(mass, dtype=np.float64)
+        a = self.a = BodyArrays.monomers(position, velocity, self.sphere_radius,
+                                         self.sphere_mass, dim, kappa)
+        if sc.box.kind == "periodic":
+            a.box[:dim] = box_size
+        r_min = float(self.sphere_radius.min())
+        self.margin = 2.0 * float(self.sphere_radius.max())
+        a.params[E.P_TOL] = 1e-10 * r_min
+        a.params[E.P_THETA] = THETA_STEP
+        a.params[E.P_MARGIN] = self.margin
+        a.iparams[E.I_DIM] = dim
+        a.iparams[E.I_BC] = self.bc
+        a.iparams[E.I_TOP] = n
+        a.iparams[E.I_MAXITER] = MAX_ITER
+        self._set_law(sc.collisions)
+        if self.bc == PERIODIC:
+            need = 4.0 * float(self.sphere_radius.max()) + self.margin
+            if np.any(a.box[:dim] <= need):
+                raise SceneError("box.size", a.box[:dim].tolist(),
+                                 f"sides > 4 x the largest radius + a diameter = {need:.6g} "
+                                 "(aggregates need room for their images)")
+        if predict:
+            self._predict_all(0.0)
+
+    def _predict_all(self, now):
+        """Predict every body's event at ``now`` (all synchronised there) and rebuild the heap."""
+        st = E.predict_all(now, *self.a.predict_args())
+        if st != E.REACHED:
+            raise SimulationError(f"the narrow phase stalled while predicting every body's "
+                                  f"event at t = {now:.17g}")
+
+    def restore(self, ck):
+        """Put the engine state of checkpoint ``ck`` back (the arrays were just allocated)."""
+        a = self.a
+        pp, cnt, acc = ck["per_particle"], ck["counters"], ck["accumulators"]
+        for k in BODY_ARRAYS + POOL_ARRAYS:
+            arr = getattr(a, k)
+            arr[...] = np.asarray(pp[f"agg_{k}"]).reshape(arr.shape)
+        for k, name in enumerate(E.COUNTER_NAMES):
+            a.counters[k] = cnt[name]
+        for k in range(E.NIPARAM):
+            a.iparams[k] = cnt[f"iparam_{k}"]
+        for k in range(E.NPARAM):
+            a.params[k] = acc[f"param_{k}"]
+        for k in range(3):
+            a.lcorr[k] = acc[f"lcorr_{k}"]
+        a.accum[E.A_DISSIPATED] = acc["energy_dissipated"]
+        self.margin = float(a.params[E.P_MARGIN])
+        self.observations = int(cnt["observations"])
+        self.energy_initial = acc["energy_initial"]
+        self.momentum_initial = np.array([acc[f"momentum_initial_{k}"]
+                                          for k in range(self.dim)])
+        self.angular_momentum_initial = np.array([acc[f"angular_momentum_initial_{k}"]
+                                                  for k in range(3)])
+        self._p_scale = acc["momentum_scale"]
+        self._l_scale = acc["angular_momentum_scale"]
+        self.time = float(ck["time"])
+        if self.gravity is not None:
+            self.gravity.restore(acc)
+
+    def set_collisions(self, collisions):
+        """Switch the contact law from now on, e.g. grow aggregates with ``stick``, then let them
+        bounce: ``sim.engine.set_collisions({"model": "aggregate_bounce", "e": 1.0})``.
+        ``collisions`` is a ``collisions`` mapping, validated like the scene's (``SceneError``
+        naming the key); the inertia factor cannot change (the bodies are built)."""
+        from hsim.scene import load_scene
+        data = self.scene.to_dict()
+        data["collisions"] = collisions
+        scene = load_scene(data)
+        c = scene.collisions
+        if c.model not in MODELS:
+            raise SceneError("collisions.model", c.model, "stick or aggregate_bounce")
+        kappa = getattr(c, "inertia_factor", None)
+        if kappa is not None and kappa != self.kappa:
+            raise SceneError("collisions.inertia_factor", kappa,
+                             f"the bodies' inertia factor {self.kappa} (or nothing)")
+        self.scene = scene
+        self._set_law(c)
+
+    def set_gravity(self, gravity):
+        """Switch self-gravity on from now on, e.g. grow aggregates first and then let them
+        orbit: ``sim.engine.set_gravity({"G": 1.0, "method": "direct", "dt": 0.01})``.
+        ``gravity`` is a ``gravity`` mapping, validated like the scene's (open box). The first
+        kick happens at the next run. The initial energy gains the potential energy now, so that
+        ``energy_error`` goes on measuring ``K + W + W_int + E_dissipated`` against its start.
+        Only a run without gravity and without an attached trajectory (whose observables are
+        fixed) can switch."""
+        from hsim.scene import load_scene
+        if self.gravity is not None:
+            raise ValueError("set_gravity: the run has gravity already (it cannot change "
+                             "mid-run)")
+        if self.writing:
+            raise ValueError("set_gravity: a trajectory is attached (its observables have no "
+                             "potential energy); call it before attach_output")
+        data = self.scene.to_dict()
+        data["gravity"] = gravity
+        scene = load_scene(data)
+        if scene.box.kind != "open":
+            raise SceneError("gravity", scene.gravity.model_dump(),
+                             f"an open box for gravity with collisions.model "
+                             f"{scene.collisions.model}")
+        g = _BodyLeapfrog(scene.gravity)
+        pos, _ = self._members()
+        self.energy_initial += g.potential_energy(pos[:, :self.dim], self.sphere_mass)
+        self.scene = scene
+        self.gravity = g
+
+    def _set_law(self, c):
+        params, iparams = self.a.params, self.a.iparams
+        iparams[E.I_ROUGH] = 0
+        params[E.P_ET] = 0.0
+        params[E.P_STICK_BELOW] = 0.0
+        if c.model == "stick":
+            iparams[E.I_MODEL] = E.STICK
+            params[E.P_STICK_BELOW] = c.stick_below or 0.0
+            params[E.P_E] = 1.0 if c.e is None else c.e
+        else:
+            iparams[E.I_MODEL] = E.BOUNCE
+            params[E.P_E] = c.e
+            if c.e_t is not None:
+                iparams[E.I_ROUGH] = 1
+                params[E.P_ET] = c.e_t
+
+    # -- state -------------------------------------------------------------------------------
+    @property
+    def n_bodies(self):
+        """Number of bodies (monomers and aggregates) now."""
+        return int(self.a.alive.sum())
+
+    @property
+    def state(self):
+        """Read-only sphere state now: ``position``, ``velocity`` (``(N, d)``: member centres and
+        their velocities ``V + ω × R b``), ``radius``, ``mass`` and ``body`` (the id of the body
+        each sphere belongs to: the lowest sphere index that ever merged into it, stable in
+        time)."""
+        pos, vel = self._members()
+        arrays = {"position": pos[:, :self.dim], "velocity": vel[:, :self.dim],
+                  "radius": self.sphere_radius, "mass": self.sphere_mass,
+                  "body": self.a.owner}
+        return {k: _frozen(np.array(v)) for k, v in arrays.items()}
+
+    @property
+    def bodies(self):
+        """Read-only body state now, one row per live body: ``id``, ``position`` (centre of
+        mass, wrapped), ``velocity``, ``quaternion`` (body → world), ``angular_momentum`` (about
+        the centre of mass), ``spin`` (``ω = R I⁻¹ Rᵀ L``), ``inertia`` (principal moments),
+        ``mass``, ``n_members``, ``bounding_radius``. Vectors have 3 columns (``z = 0`` in 2D)."""
+        a = self.a
+        ids = np.flatnonzero(a.alive)
+        spins = np.array([_spin(a.q[b], a.L[b], a.I[b]) for b in ids]).reshape(-1, 3)
+        arrays = {"id": ids, "position": a.X[ids], "velocity": a.V[ids],
+                  "quaternion": a.q[ids], "angular_momentum": a.L[ids], "spin": spins,
+                  "inertia": a.I[ids], "mass": a.m[ids], "n_members": a.cnt[ids],
+                  "bounding_radius": a.rho[ids]}
+        return {k: _frozen(np.array(v)) for k, v in arrays.items()}
+
+    def _members(self):
+        pos = np.zeros((self.n, 3))
+        vel = np.zeros((self.n, 3))
+        E.member_state(*self.a.member_args(), pos, vel)
+        return pos, vel
+
+    def cluster_sizes(self):
+        """``{size: count}`` of the live bodies now (size = number of member spheres)."""
+        a = self.a
+        sizes, counts = np.unique(a.cnt[a.alive != 0], return_counts=True)
+        return {int(s): int(k) for s, k in zip(sizes, counts)}
+
+    def cluster_size_distribution(self):
+        """The cluster sizes recorded at ``t = 0``, at every ``observe_every`` and at the end of
+        each run: a list of ``{time, n_bodies, sizes ({size: count}), mean_size
+        (N/n_bodies), weighted_mean_size (Σ s²/Σ s), largest}``."""
+        return [dict(h, sizes=dict(h["sizes"])) for h in self._history]
+
+    def observe(self):
+        """The observation system event (:class:`hsim.schedule.Observation`): count, record."""
+        self.observations += 1
+        self.record()
+
+    def record(self):
+        """Record the cluster sizes now (replacing a record at the same time)."""
+        sizes = self.cluster_sizes()
+        s = np.array(list(sizes), dtype=float)
+        k = np.array(list(sizes.values()), dtype=float)
+        rec = {"time": self.time, "n_bodies": int(k.sum()), "sizes": sizes,
+               "mean_size": float((s * k).sum() / k.sum()),
+               "weighted_mean_size": float((s * s * k).sum() / (s * k).sum()),
+               "largest": int(s.max())}
+        if self._history and self._history[-1]["time"] == self.time:
+            self._history[-1] = rec
+        else:
+            self._history.append(rec)
+
+    def counts(self):
+        """``{events, collisions}`` so far (collisions are contacts: merges and bounces)."""
+        c = self.a.counters
+        return {"events": int(c[E.C_EVENTS]), "collisions": int(c[E.C_CONTACTS])}
+
+    def budget_count(self):
+        """What ``run(events=n)`` counts: contacts (merges and bounces)."""
+        return int(self.a.counters[E.C_CONTACTS])
+
+    def diagnostics(self, overlap=True):
+        """Energies, momenta and their errors, counters and the largest overlap, now.
+
+        ``kinetic_energy`` is translational + rotational; ``total_energy`` is that plus, with
+        gravity, ``potential_energy`` (between bodies) and ``internal_potential_energy`` (inside
+        bodies; module docstring); ``energy_error`` is
+        ``(E_total + E_dissipated − E_0)/|E_0|``. ``angular_momentum`` is the total orbital + spin
+        angular momentum about the origin (3-vector; in a periodic box of unwrapped centres,
+        less the image bookkeeping of :mod:`.engine`), and ``angular_momentum_error`` is
+        ``max_k |L_k − L_0,k|`` over ``Σ_b |X_b × m_b V_b| + |L_b|`` (the larger of its value at
+        the start and now); ``momentum_drift`` is ``max_k |P_k − P_0,k| / Σ_b m_b |V_b|``.
+        ``max_overlap`` is the largest ``1 − r/(r_i + r_j)`` over spheres of different bodies
+        (all pairs, skipped with ``overlap=False``).
+        """
+        a = self.a
+        alive = a.alive != 0
+        m, V, X, L = a.m[alive], a.V[alive], a.Xu[alive], a.L[alive]
+        ke_t = float(0.5 * np.sum(m * np.sum(V * V, axis=1)))
+        ke_r = float(E.rotational_energies(a.q, a.L, a.I, a.alive).sum())
+        P_ = (m[:, None] * V).sum(axis=0)[:self.dim]
+        orb = np.cross(X, m[:, None] * V)
+        Lt = orb.sum(axis=0) + L.sum(axis=0) - a.lcorr
+        p_scale = float(np.sum(m * np.linalg.norm(V, axis=1)))
+        l_scale = float(np.sum(np.linalg.norm(orb, axis=1) + np.linalg.norm(L, axis=1)))
+        cnt = a.counters
+        d = {"time": self.time, "kinetic_energy": ke_t + ke_r,
+             "translational_energy": ke_t, "rotational_energy": ke_r,
+             "energy_dissipated": float(a.accum[E.A_DISSIPATED]),
+             "momentum": P_, "angular_momentum": Lt,
+             "momentum_scale": p_scale, "angular_momentum_scale": l_scale,
+             "n_bodies": int(alive.sum()), "largest_cluster": int(a.cnt[alive].max()),
+             **{name: int(cnt[k]) for k, name in enumerate(E.COUNTER_NAMES)}}
+        d["collisions"] = d["contacts"]
+        d["total_energy"] = d["kinetic_energy"]
+        pos = None
+        if self.gravity is not None:
+            pos, _ = self._members()
+            w_all = self.gravity.potential_energy(pos[:, :self.dim], self.sphere_mass)
+            w_int = float(E.internal_potential(pos, self.sphere_mass, a.alive, a.start,
+                                               a.cnt, a.pool_sph, self.gravity.G))
+            d["potential_energy"] = w_all - w_int
+            d["internal_potential_energy"] = w_int
+            d["total_energy"] = d["kinetic_energy"] + w_all
+            d["gravity_kicks"] = self.gravity.kicks
+            d["gravity_step"] = self.gravity.step
+        if hasattr(self, "energy_initial"):
+            e0 = self.energy_initial
+            d["energy_error"] = ((d["total_energy"] + d["energy_dissipated"] - e0) / abs(e0)
+                                 if e0 else 0.0)
+            d["momentum_drift"] = (float(np.max(np.abs(P_ - self.momentum_initial), initial=0.0))
+                                   / (max(self._p_scale, p_scale) or 1.0))
+            d["angular_momentum_error"] = (
+                float(np.max(np.abs(Lt - self.angular_momentum_initial)))
+                / (max(self._l_scale, l_scale) or 1.0))
+        if overlap:
+            if pos is None:
+                pos, _ = self._members()
+            d["max_overlap"] = float(E.max_member_overlap(pos, self.sphere_radius, a.owner,
+                                                          a.box, self.dim, self.bc))
+        return d
+
+    def summary(self, status, wall_s, cpu_s):
+        """The run summary: the keys of the sphere engine's that apply, plus ``n_bodies``,
+        ``largest_cluster``, ``cluster_sizes`` ({size: count}), ``merges``, ``bounces``,
+        ``angular_momentum_error`` and ``energy_error`` (:meth:`diagnostics`; ``energy_final``
+        is the total energy, with gravity's potential terms)."""
+        d = self.diagnostics()
+        coll = d["contacts"]
+        e0 = self.energy_initial
+        e1 = d["total_energy"]
+        nb = d["n_bodies"]
+        alive = self.a.alive != 0
+        mv2 = float(np.sum(self.a.m[alive] * np.sum(self.a.V[alive] ** 2, axis=1)))
+        return {
+            "status": status, "time": self.time, "events": d["events"],
+            "collisions": coll, "wall_s": wall_s, "cpu_s": cpu_s,
+            "collisions_per_s": coll / cpu_s if cpu_s > 0 else 0.0,
+            "energy_initial": e0, "energy_final": e1,
+            "energy_dissipated": d["energy_dissipated"],
+            "relative_energy_change": (e1 - e0) / abs(e0) if e0 else 0.0,
+            "energy_error": d["energy_error"], "potential_energy": d.get("potential_energy"),
+            "momentum_drift": d["momentum_drift"], "max_overlap": d["max_overlap"],
+            "n_particles": self.n, "engine": self.name, "wall_events": 0,
+            "refreshes": d["refreshes"],
+            "temperature": mv2 / (nb * self.dim) if nb else 0.0,  # per body
+            "collision_rate": 2.0 * coll / (self.n * self.time) if self.time > 0 else 0.0,
+            "pressure": None, "compressibility": None, "collapse": None,
+            "n_bodies": nb, "largest_cluster": d["largest_cluster"],
+            "cluster_sizes": self.cluster_sizes(), "merges": d["merges"],
+            "bounces": d["bounces"], "angular_momentum_error": d["angular_momentum_error"],
+        }
+
+    # -- advancing ---------------------------------------------------------------------------
+    def start(self):
+        """Before a run: open the gravity step a run that ended on a kick left closed."""
+        if self.gravity is not None and not self.gravity.open:
+            self.kick_open(P.FULL)
+
+    def advance(self, t_stop, budget_end):
+        """One chunk of contacts before absolute ``t_stop`` (protocol, :mod:`hsim.engine.protocol`).
+        Raises :class:`~hsim.errors.SimulationError` if a growing aggregate no longer fits the
+        periodic box (status ``too_big``) or the contact search cannot decide (``stalled``)."""
+        a = self.a
+        budget = int(min(CHUNK, budget_end - self.budget_count()))
+        st = E.run(*a.run_args(), t_stop, budget)
+        if st == E.TOO_BIG:
+            self._too_big()
+        if st == E.NARROW_STALLED:
+            t = float(a.report[0])
+            self.sync(t)
+            err = SimulationError(
+                f"contact search stalled at t = {t:.17g}: {MAX_ITER} conservative-advancement "
+                f"steps between bodies {int(a.report[1])} and {int(a.report[2])} "
+                "without deciding")
+            err.status = "stalled"
+            raise err
+        if st == E.INVALID:
+            raise SimulationError(f"non-finite event time after "
+                                  f"{int(a.counters[E.C_EVENTS])} events")
+        return P.CHUNK if st == E.BUDGET else P.REACHED
+
+    def chunk_done(self, t_stop):
+        """After a chunk: bodies always find their last event in the queue (``None``)."""
+        return None
+
+    def stop_at_last_event(self):
+        """Synchronise every body at the last event processed."""
+        a = self.a
+        self.sync(max(self.time, float(a.tloc[a.alive != 0].max())))
+
+    def sync(self, t, mode=P.FULL):
+        """Every body to absolute time ``t`` (one sync for every mode: bodies keep no lists)."""
+        E.sync_all(t, *self.a.sync_args())
+        self.time = t
+
+    def _too_big(self):
+        a = self.a
+        t, i, j, rho, nn = (float(x) for x in a.report)
+        self.sync(t)
+        box = a.box[:self.dim]
+        err = SimulationError(
+            f"at t = {t:.17g} bodies {int(i)} and {int(j)} would stick into an aggregate of "
+            f"{int(nn)} spheres with bounding radius {rho:.6g}, too big for the periodic box "
+            f"{box.tolist()}: every side must exceed 4 x the largest bounding radius + "
+            f"{self.margin:.6g} = {4 * rho + self.margin:.6g} (minimum images). Use a bigger "
+            "box (fewer spheres per volume) or an earlier run.until.")
+        err.status = "too_big"
+        raise err
+
+    # -- gravity -----------------------------------------------------------------------------
+    def _body_forces(self, pos):
+        """``(F, τ)`` per body slot from the member accelerations at ``pos`` ``(N, 3)``."""
+        acc = np.zeros((self.n, 3))
+        acc[:, :self.dim] = self.gravity.accelerations(pos[:, :self.dim], self.sphere_mass)
+        F = np.zeros((self.n, 3))
+        T = np.zeros((self.n, 3))
+        a = self.a
+        E.body_forces(pos, acc, self.sphere_mass, a.X, a.alive, a.start, a.cnt, a.pool_sph, F, T)
+        return F, T
+
+    def _kick(self, F, T, h):
+        """``V_b += F_b/m_b · h``, ``L_b += τ_b · h`` for every live body."""
+        a = self.a
+        live = a.alive != 0
+        a.V[live] += F[live] / a.m[live, None] * h
+        a.L[live] += T[live] * h
+
+    def kick_open(self, mode, reopen=True):
+        """Half-kick with the forces at the current positions (bodies synchronised), choose
+        the step, schedule its closing kick and re-predict every event (nothing when the run
+        ends on the kick: the next run opens the step)."""
+        if not reopen:
+            return
+        g = self.gravity
+        pos, _ = self._members()
+        F, T = g.cached if g.cached is not None else self._body_forces(pos)
+        g.cached = None
+        g.step = g.choose_step(pos[:, :self.dim], self.sphere_mass)
+        self._kick(F, T, 0.5 * g.step)
+        g.next_kick = self.time + g.step
+        g.open = True
+        self._predict_all(self.time)
+
+    def kick_close(self, mode):
+        """The closing half-kick of the open step (forces kept for the next opening; the
+        events are re-predicted when the next step opens)."""
+        g = self.gravity
+        pos, _ = self._members()
+        F, T = self._body_forces(pos)
+        g.cached = (F, T)
+        self._kick(F, T, 0.5 * g.step)
+        g.open = False
+        g.kicks += 1
+
+    # -- output and checkpoints --------------------------------------------------------------
+    def output_layout(self):
+        """The H5MD writer's layout: besides sphere positions and velocities every frame holds
+        per-sphere ``body`` (id), ``body_position`` (its body's centre of mass),
+        ``orientation`` (its body's quaternion, body → world) and ``spin`` (its body's ``ω``),
+        and the observables of :data:`OBSERVABLES` (with gravity also
+        :data:`GRAVITY_OBSERVABLES`)."""
+        box = None if self.bc != PERIODIC else self.a.box[:self.dim].copy()
+        return dict(dimension=self.dim, box_kind=self.scene.box.kind, box_size=box,
+                    mass=self.sphere_mass, radius=self.sphere_radius, ids=np.arange(self.n),
+                    observables={k: (self.dim,) if k == "momentum" else ()
+                                 for k in self._observables()},
+                    per_frame={"body": (), "body_position": (3,), "orientation": (4,),
+                               "spin": (3,)})
+
+    def resume_output(self, path):
+        """Continue the trajectory at ``path`` (its checkpoints are of this layout)."""
+
+    def _observables(self):
+        return OBSERVABLES + (GRAVITY_OBSERVABLES if self.gravity is not None else ())
+
+    def frame_data(self):
+        """``(position, velocity, observables, per_frame)`` of a frame now."""
+        d = self.diagnostics(overlap=False)
+        obs = {k: d[k] for k in self._observables()}
+        a = self.a
+        owner = a.owner
+        spins = np.zeros((self.n, 3))
+        for b in np.flatnonzero(a.alive):
+            spins[owner == b] = _spin(a.q[b], a.L[b], a.I[b])
+        pos, vel = self._members()
+        return (pos[:, :self.dim], vel[:, :self.dim], obs,
+                {"body": owner, "body_position": a.X[owner], "orientation": a.q[owner],
+                 "spin": spins})
+
+    def checkpoint(self):
+        """The engine's state as a checkpoint dict (:mod:`hsim.io.checkpoint`; the driver adds
+        ``step``, ``wall_s`` and ``cpu_s``), taken at a system time (after the sync).
+
+        ``position``/``velocity`` are the member spheres'; ``per_particle`` holds every engine
+        array ``agg_<name>`` of :data:`BODY_ARRAYS` (one row per body slot) and
+        :data:`POOL_ARRAYS` (``2N`` rows as ``(N, 2, ...)``); ``counters`` the engine counters,
+        ``iparam_<k>`` and ``observations``; ``accumulators`` the dissipated energy, the image
+        bookkeeping ``lcorr_<k>``, ``param_<k>``, ``box_<k>``, the initial invariants and their
+        scales, ``observe_every`` (NaN for none) and the leapfrog's :data:`GRAVITY_STATE`
+        (zeros without gravity, so every file has one schema).
+        """
+        a = self.a
+        n = self.n
+        pos, vel = self._members()
+        pp = {f"agg_{k}": getattr(a, k).copy() for k in BODY_ARRAYS}
+        for k in POOL_ARRAYS:
+            arr = getattr(a, k)
+            pp[f"agg_{k}"] = arr.reshape((n, 2) + arr.shape[1:]).copy()
+        counters = {name: int(a.counters[k]) for k, name in enumerate(E.COUNTER_NAMES)}
+        counters.update({f"iparam_{k}": int(v) for k, v in enumerate(a.iparams)})
+        counters["observations"] = int(self.observations)
+        acc = {"energy_dissipated": float(a.accum[E.A_DISSIPATED])}
+        acc.update({f"param_{k}": float(v) for k, v in enumerate(a.params)})
+        acc.update({f"lcorr_{k}": float(v) for k, v in enumerate(a.lcorr)})
+        acc.update({f"box_{k}": float(v) for k, v in enumerate(a.box)})
+        acc["energy_initial"] = float(self.energy_initial)
+        acc.update({f"momentum_initial_{k}": float(v)
+                    for k, v in enumerate(self.momentum_initial)})
+        acc.update({f"angular_momentum_initial_{k}": float(v)
+                    for k, v in enumerate(self.angular_momentum_initial)})
+        acc["momentum_scale"] = float(self._p_scale)
+        acc["angular_momentum_scale"] = float(self._l_scale)
+        acc["observe_every"] = math.nan if self.observe_every is None else float(
+            self.observe_every)
+        acc.update(self.gravity.state() if self.gravity is not None
+                   else dict.fromkeys(GRAVITY_STATE, 0.0))
+        return {
+            "time": float(self.time),
+            "position": pos[:, :self.dim].copy(), "velocity": vel[:, :self.dim].copy(),
+            "radius": self.sphere_radius.copy(), "mass": self.sphere_mass.copy(),
+            "scene_yaml": self.scene.to_yaml(), "counters": counters, "accumulators": acc,
+            "per_particle": pp,
+        }
+
+
+class _BodyLeapfrog(KickClock):
+    """The leapfrog bookkeeping of an aggregate run with gravity
+    (:class:`hsim.leapfrog.KickClock`) plus the forces of the last closing kick (reused by the
+    next opening at the same positions). The kicks themselves are
+    :meth:`BodyEngine.kick_open` and :meth:`BodyEngine.kick_close`, which act on bodies."""
+
+    def __init__(self, cfg):
+        super().__init__(cfg)
+        self.cached = None
+
+
+def _spin(q, L, I):
+    from .rigid import spin_of
+    w = np.empty(3)
+    spin_of(q, L, I, w)
+    return w
+
+
+def _frozen(a):
+    a = np.asarray(a).view()
+    a.flags.writeable = False
+    return a

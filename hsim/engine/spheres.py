@@ -1,0 +1,595 @@
+"""The sphere engine: a :class:`~hsim.engine.system.System` and its event loop, behind the
+engine protocol (:mod:`hsim.engine.protocol`).
+
+:class:`SphereEngine` runs every collision model but the rigid aggregates: it owns the system
+(particle rows), the loop that processes its events (:class:`~hsim.engine.fast.FastEngine` or
+:class:`~hsim.engine.reference.ReferenceEngine`, :attr:`SphereEngine.loop`), the resolver, the
+collapse rule and the gravity leapfrog (:class:`hsim.leapfrog.Leapfrog`).
+
+Rows and ids: the fast loop keeps its rows in spatial order (:mod:`hsim.engine.order`), and with
+``collisions.model: merge`` the number of rows falls as spheres merge (:mod:`hsim.outcome`).
+:attr:`SphereEngine.ids` holds the original index of the particle in each row; the state,
+frames, checkpoints and the collision log are by id, one row per original particle in frames
+and checkpoints (id −1 once merged away).
+
+Attributes of the loop (``origin``, ``nn``, ``sorted_at``, ``rebuild`` ...) are reachable on
+the engine itself, for tools that inspect it.
+"""
+import math
+
+import numpy as np
+
+from .. import diagnostics as diag
+from ..boundary import OPEN, PERIODIC
+from ..collapse import CollapseRule
+from ..errors import SimulationError
+from ..leapfrog import Leapfrog
+from ..outcome import Merger, ParticleView
+from ..predict import any_contact_ahead
+from ..resolve import collapse_on, collisions_config
+from ..resolvers import MERGE, make_resolver
+from . import protocol as P
+from .events import (ACCUM_NAMES, BUDGET, COLLAPSED, COLLISIONS, COUNTER_NAMES, DISSIPATED,
+                     EVENTS, INVALID, MERGED, MERGED_ENERGY, MERGES, NO_END, VIRIAL)
+from .fast import FastEngine
+from .reference import ReferenceEngine
+from .system import System
+
+LOOPS = {"fast": FastEngine, "reference": ReferenceEngine}
+CHUNK = 1_000_000  # most events per call of the loop between progress updates (no sync, no effect)
+STALL = 1e-12  # a chunk of events spanning less than this many diameter-crossing times stalls
+OBSERVABLES = ("kinetic_energy", "momentum", "collisions", "energy_dissipated")
+
+
+class SphereEngine:
+    """Hard spheres of one scene (module docstring).
+
+    ``SphereEngine(scene, particles, checkpoint=None, *, loop=None, resolver=None,
+    log_capacity=0)``: ``particles`` is the scene's :class:`~hsim.scene.ParticleData` (``None``
+    when continuing from ``checkpoint``, a checkpoint dict); ``loop`` (``"fast"`` or
+    ``"reference"``) overrides ``scene.engine``; ``resolver`` replaces the model named in
+    ``collisions`` (e.g. a :class:`~hsim.resolvers.UserKernel`); ``log_capacity`` records the
+    first collisions as ``(i, j, t)`` in :attr:`collision_log`.
+    """
+
+    observe_every = None  # spheres keep no records of their own between frames
+    writing = False  # a trajectory is attached (set by the driver)
+
+    def __init__(self, scene, particles, checkpoint=None, *, loop=None, resolver=None,
+                 log_capacity=0):
+        self.scene = scene
+        self.resolver = resolver or make_resolver(collisions_config(scene))
+        self.log_capacity = log_capacity
+        ckpt = checkpoint
+        self.system = self._system(particles, ckpt)
+        name = loop or scene.engine
+        if name not in LOOPS:
+            raise ValueError(f"engine: got {name!r}; expected one of {', '.join(LOOPS)}")
+        self.name = name
+        self.collapse = self._collapse_rule(ckpt)
+        self._resume_order(ckpt)
+        self.loop = LOOPS[name](self.system, self.resolver, log_capacity=log_capacity,
+                                collapse=self.collapse, rows=self._rows_rule(ckpt))
+        self.collapse_report = None
+        self.gravity = Leapfrog(scene.gravity, self.system) if scene.gravity else None
+        self.time = 0.0
+        self._keeps_anchors = True  # checkpoints carry anchors (not in files of older hsim)
+        self._keeps_order = True  # ... and the loop's row order (idem)
+        self._pending = None
+        if ckpt is None:
+            self.energy_initial = diag.total_energy(self.system, self.resolver)  # + spin
+            if self.gravity is not None:
+                self.energy_initial += self.gravity.potential_energy(self._positions())
+            self.momentum_initial = diag.momentum(self.system)
+        else:
+            self.restore(ckpt)
+
+    def __getattr__(self, name):
+        """Attributes of the event loop (``origin``, ``nn``, ``rebuild`` ...), for inspection."""
+        if name.startswith("__") or name == "loop":
+            raise AttributeError(name)
+        return getattr(self.loop, name)
+
+    # -- construction ------------------------------------------------------------------------
+    @staticmethod
+    def check(scene, **options):
+        """Nothing to refuse before the particles are built (the loop name is checked after)."""
+
+    @property
+    def merges(self):
+        """True when spheres may merge (the ``merge`` model): the particle count can fall."""
+        return self.resolver.kernel_id == MERGE
+
+    def _rows_rule(self, ckpt):
+        """How the fast loop orders its rows (:class:`~hsim.engine.fast.FastEngine`): sorted, but
+        a resumed run starts in its checkpoint's order, and merging spheres keep theirs by id
+        (a merger takes the lowest id and sums its members in id order)."""
+        if self.merges:
+            return "fixed"
+        return "sort" if ckpt is None else "kept"
+
+    def _system(self, particles, ckpt):
+        sc = self.scene
+        e_wall = sc.box.e if sc.box.kind == "walls" else 1.0
+        spin = None
+        ids = None
+        if ckpt is None:
+            p = particles
+            pos, vel, rad, mass, box = p.position, p.velocity, p.radius, p.mass, p.box_size
+            if self.resolver.needs_spin:
+                spin = np.zeros((len(pos), 3))
+        else:
+            pos, vel, rad, mass = (ckpt[k] for k in ("position", "velocity", "radius", "mass"))
+            box = None if sc.box.kind == "open" else np.asarray(sc.box.size, float)
+            if self.resolver.needs_spin:
+                spin = ckpt["per_particle"]["spin"]
+            if "id" in ckpt["per_particle"]:  # merging scenes: rows of merged-away spheres
+                present = ckpt["per_particle"]["id"] >= 0
+                ids = ckpt["per_particle"]["id"][present]
+                pos, vel, rad, mass = (a[present] for a in (pos, vel, rad, mass))
+                spin = None if spin is None else spin[present]
+        self.n_initial = len(pos) if ckpt is None else len(ckpt["position"])
+        system = System.from_particles(sc.dimension, sc.box.kind, box, pos, vel, rad, mass,
+                                       e_wall=e_wall, spin=spin)
+        if ids is not None:
+            system.ids[:] = ids
+        if ckpt is not None and "anchor" in ckpt["per_particle"]:  # older ones: anchors at pos
+            system.take_anchors(ckpt["per_particle"]["anchor"][present_rows(ckpt)])
+        if ckpt is not None:
+            system.ncoll[:] = ckpt["per_particle"]["ncoll"][present_rows(ckpt)]
+        return system
+
+    def _resume_order(self, ckpt):
+        """Put the rows, all restored by id, into the loop order the checkpoint kept (files of
+        an older hsim kept none: rows by id, as that hsim had them)."""
+        if ckpt is not None and "engine_row" in ckpt["per_particle"]:
+            self.system.permute(_engine_order(ckpt["per_particle"]["engine_row"]
+                                              [present_rows(ckpt)]))
+
+    def _collapse_rule(self, ckpt):
+        """The scene's collapse handling, or None when it switches nothing on (no cost then).
+        The window is the scene's, resolved before (:func:`hsim.resolve.resolve`)."""
+        if not collapse_on(self.scene):
+            return None
+        rule = CollapseRule(self.scene.collapse, self.system, self.resolver,
+                            getattr(self.scene.collisions, "min_speed", None))
+        self.system.enable_collapse(rule.mode)
+        if ckpt is not None:
+            rows = present_rows(ckpt)
+            self.system.cstate[:] = ckpt["per_particle"]["collapse_times"][rows]
+            self.system.cint[:] = ckpt["per_particle"]["collapse_counts"][rows]
+        return rule
+
+    def restore(self, ckpt):
+        """Take the counters, accumulators, times and leapfrog state of checkpoint ``ckpt``
+        (the particle arrays were read when the system was built)."""
+        s = self.system
+        for k, name in enumerate(COUNTER_NAMES):
+            s.counters[k] = ckpt["counters"][name]
+        for k, name in enumerate(ACCUM_NAMES):
+            s.accum[k] = ckpt["accumulators"][name]
+        acc = ckpt["accumulators"]
+        self.energy_initial = acc["energy_initial"]
+        self.momentum_initial = np.array([acc[f"momentum_initial_{k}"] for k in range(s.dim)])
+        self.time = float(ckpt["time"])
+        self.loop.origin = self.time
+        self.loop.sorted_at = int(acc.get("sorted_at", s.counters[COLLISIONS]))
+        if self.gravity is not None:
+            self.gravity.restore(acc)
+
+    # -- state -------------------------------------------------------------------------------
+    @property
+    def ids(self):
+        """The original index of the particle in each row of :attr:`system`."""
+        return self.system.ids
+
+    @property
+    def state(self):
+        """Read-only arrays of the current particle state (positions at :attr:`time`), by id.
+
+        ``id`` is each particle's index in the initial state: row ``k`` is particle ``k`` unless
+        spheres merged, and then the rows are the particles left, in increasing id.
+        """
+        s = self.system
+        arrays = {"position": s.positions_at(self.time - self.loop.origin),
+                  "velocity": s.vel, "radius": s.rad, "mass": s.mass, "collisions": s.ncoll,
+                  "id": s.ids}
+        if not s.identity_order:
+            by_id = np.argsort(s.ids, kind="stable")
+            arrays = {k: v[by_id] for k, v in arrays.items()}
+        return {k: _frozen(v) for k, v in arrays.items()}
+
+    @property
+    def collision_log(self):
+        """The first ``log_capacity`` collisions as ``(i, j, t)``: particle ids ``i < j``."""
+        return self.loop.log
+
+    def counts(self):
+        """``{events, collisions}`` so far (cheap)."""
+        c = self.system.counters
+        return {"events": int(c[EVENTS]), "collisions": int(c[COLLISIONS])}
+
+    def budget_count(self):
+        """What ``run(events=n)`` counts: collisions and wall events."""
+        return self.system.counters[EVENTS]
+
+    def diagnostics(self, overlap=True):
+        """Energy, momenta, counters, dissipated energy and the largest overlap, now.
+
+        ``max_overlap`` is the largest ``1 − r/(R_i + R_j)`` over all pairs (0 if none overlap;
+        always computed: the listed pairs are cheap).
+        """
+        d = diag.snapshot(self.system, self.loop, self.time - self.loop.origin)
+        d["time"] = self.time
+        if self.gravity is not None:
+            d["potential_energy"] = self.gravity.potential_energy(self._positions())
+            d["total_energy"] = d.get("total_energy", d["kinetic_energy"]) + d["potential_energy"]
+        d.update(self.observables())
+        return d
+
+    def observables(self):
+        """Thermodynamic observables of the run so far (``docs/theory.md`` §4).
+
+        - ``temperature``: ``Σ m v²/(N d)`` now, per translational degree of freedom;
+        - ``collision_rate``: ``ω = 2 C/(N t)``, collisions per particle per unit time (each
+          collision counts for both partners), over the run from ``t = 0``;
+        - ``pressure``: ``P = (N T + Σ_coll σ|Δp| /(d t))/V`` from the collision virial over the
+          run, with the kinetic part from the final ``T`` (exact for elastic runs, where ``T`` is
+          conserved); ``None`` for an open box, which has no volume;
+        - ``compressibility``: ``Z = PV/(N T)`` (``None`` when ``P`` is).
+        """
+        s = self.system
+        n, t = s.n, self.time
+        temp = float(np.sum(s.mass[:, None] * s.vel ** 2) / (n * s.dim)) if n else 0.0
+        rate = 2.0 * float(s.counters[COLLISIONS]) / (n * t) if n and t > 0 else 0.0
+        pressure = z = None
+        if s.bc != OPEN and n and t > 0:
+            volume = float(np.prod(s.L))
+            pressure = (n * temp + float(s.accum[VIRIAL]) / (s.dim * t)) / volume
+            z = pressure * volume / (n * temp) if temp > 0 else None
+        return {"temperature": temp, "collision_rate": rate, "pressure": pressure,
+                "compressibility": z}
+
+    def summary(self, status, wall_s, cpu_s):
+        """The run summary (the names later tools rely on; never rename them)."""
+        d = self.diagnostics()
+        e_final = d["total_energy"]  # translational + rotational
+        e0 = self.energy_initial
+        scale = float(np.sum(self.system.mass * np.linalg.norm(self.system.vel, axis=1))) or 1.0
+        drift = float(np.max(np.abs(d["momentum"] - self.momentum_initial), initial=0.0)) / scale
+        coll = int(self.system.counters[COLLISIONS])
+        return {
+            "status": status, "time": self.time, "events": d["events"],
+            "collisions": coll, "wall_s": wall_s, "cpu_s": cpu_s,
+            "collisions_per_s": coll / cpu_s if cpu_s > 0 else 0.0,
+            "energy_initial": e0, "energy_final": e_final,
+            "energy_dissipated": d["energy_dissipated"],
+            "relative_energy_change": (e_final - e0) / abs(e0) if e0 else 0.0,
+            # what the integrator and round-off lost: dissipation (and merging) accounted for
+            "energy_error": (e_final + d["energy_dissipated"] + d["energy_merged"] - e0)
+            / abs(e0) if e0 else 0.0,
+            "potential_energy": d.get("potential_energy"),
+            "momentum_drift": drift, "max_overlap": d["max_overlap"],
+            "n_particles": self.system.n, "engine": self.name,
+            "wall_events": d["wall_events"], "refreshes": d["refreshes"],
+            "merges": d["merges"],
+            **{k: d[k] for k in ("temperature", "collision_rate", "pressure", "compressibility")},
+            "collapse": self.collapse_report,
+        }
+
+    def _positions(self):
+        """Contiguous positions now (for the gravity kernels)."""
+        return np.ascontiguousarray(self.system.positions_at(self.time - self.loop.origin))
+
+    # -- advancing ---------------------------------------------------------------------------
+    def start(self):
+        """Before a run: open the gravity step a run that ended on a kick left closed."""
+        if self.gravity is not None and not self.gravity.open:
+            self.kick_open(P.FULL)
+
+    def record(self):
+        """The end of a run: spheres keep no records of their own."""
+
+    def advance(self, t_stop, budget_end):
+        """One chunk of events before absolute ``t_stop`` (protocol, :mod:`.protocol`)."""
+        s = self.system
+        self._before = s.counters[EVENTS]
+        self._t_before = float(s.tloc.max(initial=0.0))
+        self._chunk = min(CHUNK, max(10_000, 20 * s.n))  # small systems check free flight soon
+        # the loop stops at the budget's last collision or wall event itself: returning for
+        # the driver to count them cost a call per few events where refreshes outnumber them
+        events_end = NO_END if budget_end == math.inf else int(budget_end)
+        status = self.loop.run(t_stop - self.loop.origin, self._chunk, events_end)
+        if status == COLLAPSED:
+            self._collapsed()
+            return P.COLLAPSED
+        if status == MERGED:
+            a, b, t = self.loop.pending_merge()
+            self._pending = Merger(a, b, self.loop.origin + t)
+            return P.OUTCOME
+        if status == INVALID:
+            raise SimulationError(f"non-finite event time after {s.counters[EVENTS]} events "
+                                  f"at t ≈ {self.loop.origin + float(s.tloc.max()):.17g}")
+        return P.CHUNK if status == BUDGET else P.REACHED
+
+    def chunk_done(self, t_stop):
+        """After a chunk: :data:`~.protocol.FREE_FLIGHT` (synchronised) if nothing can ever
+        happen again, else None; raises if the chunk took no time (:meth:`_check_stall`)."""
+        s = self.system
+        if s.counters[EVENTS] == self._before and t_stop == math.inf and self._free_flight():
+            self.stop_at_last_event()
+            return P.FREE_FLIGHT
+        self._check_stall()  # a whole chunk of events ran
+        return None
+
+    def stop_at_last_event(self):
+        """Synchronise (light sync) at the last event processed."""
+        self.sync(self.loop.origin + float(self.system.tloc.max(initial=0.0)), P.LIGHT)
+
+    def outcome(self):
+        """The pending outcome of an :data:`~.protocol.OUTCOME` status (a :class:`Merger`)."""
+        return self._pending
+
+    def _collapsed(self):
+        """Sync at the collapse and keep its report (particles named by id)."""
+        s = self.system
+        report = self.collapse.report(s, self.loop.origin)
+        for key in ("trigger", "partner"):  # rows, named by id
+            report[key] = int(s.ids[report[key]])
+        report["particles"] = sorted(int(s.ids[k]) for k in report["particles"])
+        self.collapse_report = report
+        self.sync(report["time"], P.FULL)
+
+    def _free_flight(self):
+        """No pair will ever touch again (checked only after a chunk without any collision).
+
+        In an open box no pair is approaching on a colliding course; in a periodic box nothing
+        moves relative to anything else; between walls nothing moves at all.
+        """
+        s = self.system
+        if s.bc == OPEN:
+            return not any_contact_ahead(s.pos, s.vel, s.tloc, s.rad, s.L, s.dim, s.bc)
+        if s.bc == PERIODIC:
+            return s.n <= 1 or bool(np.all(s.vel == s.vel[0]))
+        return not np.any(s.vel)
+
+    def _check_stall(self):
+        """Raise if a whole chunk of events took no time: spheres locked in contact.
+
+        A ring or lattice of spheres at contact can pass velocities round at dt = 0 for ever
+        (or at ~1e-19 apart), which no collapse rule catches for elastic models. A chunk (at
+        least 20 events per particle) spanning less than 1e-12 of the time to cross a diameter
+        at the r.m.s. speed is that, not physics; the run stops there and says so.
+        """
+        s = self.system
+        t_after = float(s.tloc.max(initial=0.0))
+        v2 = float(np.mean(np.sum(s.vel ** 2, axis=1))) if s.n else 0.0
+        if v2 == 0.0:
+            return
+        scale = 2.0 * float(s.rad.min()) / math.sqrt(v2)
+        if t_after - self._t_before < STALL * scale:
+            t_abs = self.loop.origin + t_after
+            self.sync(t_abs, P.FULL)
+            err = SimulationError(
+                f"stalled at t = {t_abs:.17g}: {self._chunk} events took "
+                f"{t_after - self._t_before:.3g} (less than {STALL:g} of the diameter-crossing "
+                f"time {scale:.3g}); spheres locked in contact (e.g. a ring or lattice at "
+                "contact) pass velocities round without time advancing. Start from a state with "
+                "gaps, or use restitution < 1.")
+            err.status = "stalled"
+            raise err
+
+    def sync(self, t_abs, mode=P.FULL):
+        """Everyone to absolute time ``t_abs`` in sync ``mode`` (:mod:`.protocol`): the loop's
+        full ``sync`` (``HOLD``: without predicting), its ``sync_light``, or its ``rebase``
+        (``KICK``). The state each leaves is all in a checkpoint, anchors included."""
+        if mode == P.LIGHT:
+            self.loop.sync_light(t_abs)
+        elif mode == P.KICK:
+            self.loop.rebase(t_abs)
+        else:
+            self.loop.sync(t_abs, rebuild=mode == P.FULL)
+        self.time = t_abs
+
+    # -- gravity -----------------------------------------------------------------------------
+    def _kick_positions(self, mode):
+        # after a re-base alone (a kick) the rows hold the positions now
+        if mode == P.KICK:
+            return np.ascontiguousarray(self.system.pos)
+        return self._positions()
+
+    def kick_close(self, mode):
+        """The closing half-kick of the open gravity step (synchronised in ``mode``)."""
+        self.gravity.close_step(self._kick_positions(mode))
+
+    def kick_open(self, mode, reopen=True):
+        """Open the next gravity step (unless ``reopen`` is False) and predict afresh: only the
+        events after a kick alone (cells and lists stay valid, :meth:`sync` ``KICK``), everything
+        otherwise."""
+        if reopen:
+            self.gravity.open_step(self.time, self._kick_positions(mode))
+        if mode == P.KICK:
+            self.loop.repredict()
+        else:
+            self.loop.rebuild()
+
+    # -- outcomes (hsim.outcome) --------------------------------------------------------------
+    def particles(self):
+        """The synchronised rows an outcome reads (:class:`hsim.outcome.ParticleView`)."""
+        s = self.system
+        return ParticleView(s.pos, s.vel, s.rad, s.mass, s.spin, s.L, s.bc == PERIODIC,
+                            self.resolver.inertia_factor,
+                            None if self.gravity is None else self.gravity.G)
+
+    def replace(self, r):
+        """Take replacement ``r`` (:class:`hsim.outcome.Replacement`): account for its energy,
+        compact the rows and build the system and loop afresh (mass, momentum and angular
+        momentum are kept exactly; the kinetic energy lost is dissipated, the potential taken
+        inside the merged sphere goes to ``energy_merged``)."""
+        s = self.system
+        body = r.body
+        if r.potential_change is not None:
+            s.accum[MERGED_ENERGY] -= r.potential_change
+        s.accum[DISSIPATED] += body.kinetic_lost
+        s.counters[MERGES] += len(body.members) - 1
+        s.counters[EVENTS] += 1
+        first = body.members[0]
+        s.pos[first], s.vel[first], s.spin[first] = body.position, body.velocity, body.spin
+        s.rad[first], s.mass[first] = body.radius, body.mass
+        s.ncoll[first] = int(np.sum(s.ncoll[body.members])) + 1
+        keep = r.keep
+        cstate, cint = s.cstate, s.cint
+        if cstate.shape[0]:
+            cstate, cint = cstate[keep].copy(), cint[keep].copy()
+            cstate[np.searchsorted(keep, first)] = 0.0
+            cint[np.searchsorted(keep, first)] = 0
+        new = System(dim=s.dim, bc=s.bc, L=s.L, pos=s.pos[keep], vel=s.vel[keep],
+                     rad=s.rad[keep], mass=s.mass[keep], e_wall=s.e_wall, spin=s.spin[keep],
+                     ncoll=s.ncoll[keep], cstate=cstate, cint=cint, ids=s.ids[keep],
+                     counters=s.counters, accum=s.accum)
+        old = self.loop
+        self.system = new
+        self.loop = LOOPS[self.name](new, self.resolver, log_capacity=self.log_capacity,
+                                     collapse=self.collapse, rows="fixed")
+        self.loop.origin = old.origin
+        self.loop.inherit_log(old)
+        if self.gravity is not None:
+            self.gravity.system = new
+        self._pending = None
+
+    # -- output and checkpoints --------------------------------------------------------------
+    def output_layout(self):
+        """The H5MD writer's layout of this run (:class:`hsim.io.h5md.H5MDWriter` keywords)."""
+        s = self.system
+        rows = self._rows
+        return dict(dimension=s.dim, box_kind=self.scene.box.kind,
+                    box_size=None if self.scene.box.kind == "open" else s.L,
+                    mass=rows(s.mass), radius=rows(s.rad), ids=rows(self.ids, -1),
+                    observables={k: (s.dim,) if k == "momentum" else ()
+                                 for k in self._observables()},
+                    per_frame={"id": (), "mass": (), "radius": ()} if self.merges else None)
+
+    def resume_output(self, path):
+        """Continue the trajectory at ``path``: write checkpoints as its others are (a file of
+        an older hsim has no anchors and no row order in them)."""
+        self._keeps_anchors = _file_keeps(path, "anchor")
+        self._keeps_order = _file_keeps(path, "engine_row")
+        if not self._keeps_order:
+            self.loop.pin_order()
+
+    def _observables(self):
+        """The observables written with every frame (the energy terms the scene has)."""
+        extra = ("potential_energy", "total_energy") if self.gravity is not None else ()
+        return OBSERVABLES + extra
+
+    def frame_data(self):
+        """``(position, velocity, observables, per_frame)`` of a frame now, one row per id."""
+        d = self.diagnostics()
+        obs = {k: d[k] for k in self._observables()}
+        s = self.system
+        rows = self._rows  # system rows to one row per id
+        per_frame = None
+        if self.merges:
+            per_frame = {"id": rows(self.ids, -1), "mass": rows(s.mass), "radius": rows(s.rad)}
+        return (rows(s.positions_at(self.time - self.loop.origin)), rows(s.vel), obs, per_frame)
+
+    def _rows(self, a, fill=np.nan):
+        """Per-particle ``a`` (by row) in one row per original particle, row ``k`` for id ``k``
+        (``fill`` for merged-away ones); ``a`` itself while each row holds its own id."""
+        a = np.asarray(a)
+        if not self.merges and self.system.identity_order:
+            return a
+        out = np.full((self.n_initial, *a.shape[1:]), fill,
+                      dtype=np.int64 if isinstance(fill, int) else np.float64)
+        out[self.ids] = a
+        return out
+
+    def checkpoint(self):
+        """The engine's state as a checkpoint dict (:mod:`hsim.io.checkpoint`; the driver adds
+        ``step``, ``wall_s`` and ``cpu_s``).
+
+        Taken after a sync, so that a resumed run continues bit for bit. A file of an older hsim
+        has no anchors in its checkpoints: for it, a full sync re-anchors everyone at the
+        positions first, as the run resumed from it will start.
+        """
+        if not self._keeps_anchors:
+            self.sync(self.time, P.FULL)
+        s = self.system
+        acc = {name: float(s.accum[k]) for k, name in enumerate(ACCUM_NAMES)}
+        acc["energy_initial"] = float(self.energy_initial)
+        acc.update({f"momentum_initial_{k}": float(v) for k, v in enumerate(self.momentum_initial)})
+        if self._keeps_order:
+            acc["sorted_at"] = float(self.loop.sorted_at)
+        if self.gravity is not None:
+            acc.update(self.gravity.state())
+        rows = self._rows
+        return {
+            "time": float(self.time),
+            "position": rows(s.positions_at(self.time - self.loop.origin)),
+            "velocity": rows(s.vel.copy()),
+            "radius": rows(s.rad.copy()), "mass": rows(s.mass.copy()),
+            "scene_yaml": self.scene.to_yaml(),
+            "counters": {name: int(s.counters[k]) for k, name in enumerate(COUNTER_NAMES)},
+            "accumulators": acc,
+            "per_particle": self._per_particle(),
+        }
+
+    def _per_particle(self):
+        """Per-particle state beyond x, v, R, m that a resumed run needs (spin only if used)."""
+        s = self.system
+        rows = self._rows
+        # the anchors set the future refresh events (and so the round-off of the history): a
+        # resumed run takes them over, so that it continues after a light sync bit for bit
+        arrays = {"ncoll": rows(s.ncoll, -1)}
+        if self._keeps_anchors:
+            arrays["anchor"] = rows(s.anchor.copy())
+        if s.spin.shape[0]:
+            arrays["spin"] = rows(s.spin.copy())
+        if s.cstate.shape[0]:
+            arrays["collapse_times"] = rows(s.cstate.copy())
+            arrays["collapse_counts"] = rows(s.cint, -1)
+        if self.merges:
+            arrays["id"] = rows(self.ids, -1)
+        if self._keeps_order:  # the row order decides ties of simultaneous events
+            arrays["engine_row"] = rows(np.arange(s.n), -1)
+        return arrays
+
+
+def present_rows(ckpt):
+    """The checkpoint rows that hold particles (all, unless spheres merged away)."""
+    ids = ckpt["per_particle"].get("id")
+    return slice(None) if ids is None else ids >= 0
+
+
+def checkpoint_particles(ckpt):
+    """``(velocity, radius)`` of the particles present in checkpoint ``ckpt``, by id."""
+    rows = present_rows(ckpt)
+    return np.asarray(ckpt["velocity"])[rows], np.asarray(ckpt["radius"])[rows]
+
+
+def _frozen(a):
+    a = np.asarray(a).view()
+    a.flags.writeable = False
+    return a
+
+
+def _file_keeps(path, name):
+    """Whether the checkpoints of the trajectory at ``path`` carry the per-particle ``name``
+    (``anchor``, ``engine_row``: any but a file of an hsim from before they did; a missing or
+    unreadable file is the writer's to refuse)."""
+    from ..io.checkpoint import GROUP, open_for_read
+    try:
+        with open_for_read(path) as f:
+            return GROUP not in f or name in f[GROUP]["per_particle"]
+    except (OSError, ValueError, KeyError):
+        return True
+
+
+def _engine_order(engine_row):
+    """The permutation that puts the particles of a checkpoint (by id) into their loop rows."""
+    engine_row = np.asarray(engine_row, dtype=np.int64)
+    n = len(engine_row)
+    if not np.array_equal(np.sort(engine_row), np.arange(n)):
+        raise ValueError(f"checkpoint per_particle/engine_row: got {engine_row[:8].tolist()}...; "
+                         f"expected a permutation of 0..{n - 1} (a damaged or edited checkpoint)")
+    return np.argsort(engine_row)

@@ -1,0 +1,185 @@
+"""The schedule of system events: frames, checkpoints, observations, gravity kicks, the end.
+
+The collision queue belongs to the engine; this queue beside it holds the few events at which
+the driver stops the engine and synchronises everyone: a :class:`SystemEvent` says when it next
+happens (:meth:`~SystemEvent.next_time`), which sync it needs (:attr:`~SystemEvent.sync`) and
+what it does there (:meth:`~SystemEvent.before`, :meth:`~SystemEvent.fire`,
+:meth:`~SystemEvent.after`). A new periodic event (a shear remap, a moving planet) is one new
+subclass added to :func:`build`.
+
+Rules that decide the bits of a run, kept here in one place:
+
+- the events coincide when their times are equal; their actions run in the order of the queue
+  (end, observation, frame, checkpoint, kick), with the kick's closing half-kick before all of
+  them and its opening half-kick after all of them;
+- checkpoints fall on frames (every ``round(checkpoint_every/every)``-th frame);
+- a kick within ``1e-9`` of its step of another event's time is moved onto it
+  (:attr:`SystemEvent.snaps`), so that a frame is never written a hair before a kick;
+- the sync (:func:`sync_mode`): a kick alone only re-bases (cells and lists stay valid), a kick
+  with others takes the full sync and re-predicts after the kick, the end alone takes the light
+  sync, anything else the full sync.
+"""
+from .engine.protocol import FULL, HOLD, KICK, LIGHT
+
+SNAP = 1e-9  # a kick this fraction of its step from another event happens at that event
+
+
+class SystemEvent:
+    """One kind of system event. Subclasses set :attr:`name` and :attr:`sync` and override
+    :meth:`next_time` and the actions they need."""
+
+    name = "event"
+    sync = FULL  # the sync this event needs when it happens alone
+    snaps = False  # whether it moves onto another event a hair away (gravity kicks)
+
+    def next_time(self, sim):
+        """The absolute time of the next occurrence after ``sim.time``."""
+        raise NotImplementedError
+
+    def snap(self, sim, t):
+        """Move the next occurrence to ``t`` (only for events with :attr:`snaps`)."""
+
+    def tolerance(self, sim):
+        """How far from another event's time this one moves onto it."""
+        return 0.0
+
+    def before(self, sim, due):
+        """First action at the synchronised time (before every event's :meth:`fire`)."""
+
+    def fire(self, sim, due):
+        """The action, in queue order; ``due`` holds the names of the coincident events."""
+
+    def after(self, sim, due):
+        """Last action (after every event's :meth:`fire`)."""
+
+
+class End(SystemEvent):
+    """The ``until`` of :meth:`hsim.Simulation.run` (``inf`` for a run by event count)."""
+
+    name = "end"
+    sync = LIGHT
+
+    def __init__(self, t_end):
+        self.t_end = t_end
+
+    def next_time(self, sim):
+        return self.t_end
+
+
+class Observation(SystemEvent):
+    """The engine's own records every ``engine.observe_every`` (the cluster sizes of
+    aggregates, :meth:`hsim.aggregates.bodies.BodyEngine.observe`)."""
+
+    name = "observe"
+
+    def next_time(self, sim):
+        e = sim.engine
+        return (e.observations + 1) * e.observe_every
+
+    def fire(self, sim, due):
+        sim.engine.observe()
+
+
+class Frame(SystemEvent):
+    """A trajectory frame every ``output.every``."""
+
+    name = "frame"
+
+    def next_time(self, sim):
+        return (sim.frame + 1) * sim.scene.output.every
+
+    def fire(self, sim, due):
+        sim.frame += 1
+        sim._write_frame()
+
+
+class Checkpoint(SystemEvent):
+    """A checkpoint every ``output.checkpoint_every``, on a frame (the frame is written too)."""
+
+    name = "checkpoint"
+
+    def next_time(self, sim):
+        out = sim.scene.output
+        k = max(1, round(out.checkpoint_every / out.every))
+        return (sim.frame // k + 1) * k * out.every
+
+    def fire(self, sim, due):
+        if "frame" not in due:
+            sim._write_frame()
+        sim._writer.write_checkpoint(sim.checkpoint())
+
+
+class Kick(SystemEvent):
+    """The end of a gravity step (:mod:`hsim.leapfrog`): close it, and open the next one unless
+    the run ends there."""
+
+    name = "kick"
+    sync = KICK
+    snaps = True
+
+    def next_time(self, sim):
+        return sim.engine.gravity.next_kick
+
+    def snap(self, sim, t):
+        sim.engine.gravity.next_kick = t
+
+    def tolerance(self, sim):
+        return SNAP * sim.engine.gravity.step
+
+    def before(self, sim, due):
+        sim.engine.kick_close(sync_mode(due))
+
+    def after(self, sim, due):
+        sim.engine.kick_open(sync_mode(due), reopen="end" not in due)
+
+
+class Schedule:
+    """The queue of system events of one run, in the order their coincident actions run."""
+
+    def __init__(self, events):
+        self.events = list(events)
+        self._by_name = {ev.name: ev for ev in self.events}
+
+    def next(self, sim):
+        """``(t, due)``: the next system time and the events due there (a dict name → event,
+        in queue order)."""
+        times = {}
+        for ev in self.events:
+            if not ev.snaps:
+                times[ev.name] = ev.next_time(sim)
+        for ev in self.events:
+            if ev.snaps:
+                t = ev.next_time(sim)
+                tol = ev.tolerance(sim)
+                for v in list(times.values()):
+                    if abs(t - v) <= tol:
+                        t = v
+                        ev.snap(sim, v)
+                times[ev.name] = t
+        t = min(times.values())
+        return t, {ev.name: ev for ev in self.events if times[ev.name] == t}
+
+
+def sync_mode(due):
+    """The sync for the events ``due`` (a dict name → event): see the module docstring."""
+    modes = {ev.sync for ev in due.values()}
+    if modes == {KICK}:
+        return KICK
+    if KICK in modes:
+        return HOLD
+    if modes == {LIGHT}:
+        return LIGHT
+    return FULL
+
+
+def build(sim, t_end):
+    """The schedule of a run of ``sim`` to ``t_end``: the end, the engine's observations,
+    frames and checkpoints when a trajectory is attached, gravity kicks."""
+    events = [End(t_end)]
+    if sim.engine.observe_every is not None:
+        events.append(Observation())
+    if sim._writer is not None and sim.scene.output is not None:
+        events += [Frame(), Checkpoint()]
+    if sim.engine.gravity is not None:
+        events.append(Kick())
+    return Schedule(events)
