@@ -171,7 +171,8 @@ class Simulation:
             raise ValueError("run: give until=<time> and/or events=<count>")
         t_end = math.inf if until is None else float(until)
         if not t_end >= self.time:
-            raise ValueError(f"run.until: got {until!r}; expected a time >= the current {self.time}")
+            raise ValueError(f"run.until: got {until!r}; expected a time >= the current "
+                             f"{self.time}")
         budget_end = math.inf if events is None else self.engine.budget_count() + int(events)
         wall0, cpu0 = _time.perf_counter(), _time.process_time()
         try:

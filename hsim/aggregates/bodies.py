@@ -192,8 +192,8 @@ class BodyEngine:
             self._build(p.position, p.velocity, p.radius, p.mass, p.box_size)
         else:
             if "agg_X" not in ck["per_particle"]:
-                raise ValueError("checkpoint: no per-particle agg_X for a scene of "
-                                 f"collisions.model {sc.collisions.model} (not written by an aggregate run)")
+                raise ValueError(f"checkpoint: no per-particle agg_X for a scene of collisions."
+                                 f"model {sc.collisions.model} (not written by an aggregate run)")
             acc = ck["accumulators"]
             box = (None if sc.box.kind != "periodic"
                    else np.array([acc[f"box_{k}"] for k in range(sc.dimension)]))

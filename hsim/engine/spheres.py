@@ -561,12 +561,6 @@ def present_rows(ckpt):
     return slice(None) if ids is None else ids >= 0
 
 
-def checkpoint_particles(ckpt):
-    """``(velocity, radius)`` of the particles present in checkpoint ``ckpt``, by id."""
-    rows = present_rows(ckpt)
-    return np.asarray(ckpt["velocity"])[rows], np.asarray(ckpt["radius"])[rows]
-
-
 def _frozen(a):
     a = np.asarray(a).view()
     a.flags.writeable = False
