@@ -12,7 +12,7 @@ docs/theory.md §6 and the module docstrings of :mod:`hsim.aggregates.rigid`,
   ``I⁻¹ L``; bouncing with the inverse-inertia impulse law conserves momentum and angular
   momentum and sets ``u_n' = −e u_n`` (smooth: a normal impulse; rough: also ``u_t' = e_t u_t``);
 - conservative advancement never lets spinning aggregates interpenetrate;
-- BPCA in 2D has ``D = 2`` (REFERENCE.md §6).
+- BPCA in 2D has ``D = 2`` (docs/theory.md §6).
 """
 import math
 

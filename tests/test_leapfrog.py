@@ -1,4 +1,4 @@
-"""Self-gravity between events: kick–drift–kick leapfrog with exact collisions (REFERENCE.md §7)."""
+"""Self-gravity between events: kick–drift–kick leapfrog with exact collisions (docs/theory.md §7)."""
 import math
 import subprocess
 import sys
@@ -45,7 +45,7 @@ def orbit_errors(steps, orbits=1, samples=8, v=0.8):
 
 
 def test_a_kepler_orbit_keeps_its_energy_to_second_order_in_the_step():
-    """The leapfrog's energy error is O(dt²): 4× smaller per halved step (REFERENCE.md §7)."""
+    """The leapfrog's energy error is O(dt²): 4× smaller per halved step (docs/theory.md §7)."""
     coarse, fine = max(orbit_errors(200)), max(orbit_errors(400))
     assert coarse < 0.05  # the peak, at pericentre (r = 0.19) with 200 kicks per orbit
     assert coarse / fine == pytest.approx(4.0, rel=0.1)

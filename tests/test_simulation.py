@@ -387,7 +387,7 @@ def test_running_backwards_in_time_is_refused(configs):
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_pressure_and_collision_rate_satisfy_the_exact_identity(make_gas, dim):
-    """``Z − 1 = (ωσ/2d)√(πm/T)`` (REFERENCE.md §4) between the summary's pressure and rate."""
+    """``Z − 1 = (ωσ/2d)√(πm/T)`` (docs/theory.md §4) between the summary's pressure and rate."""
     sim = hsim.Simulation(make_gas(dim, "periodic", n=400, seed=3))
     sim.run(events=60_000)
     s = sim.summary()
