@@ -1,6 +1,6 @@
 """Rigid aggregates and ballistic growth (hsim.aggregates).
 
-REFERENCE.md §6 and the module docstrings of :mod:`hsim.aggregates.rigid`,
+docs/theory.md §6 and the module docstrings of :mod:`hsim.aggregates.rigid`,
 :mod:`~hsim.aggregates.contact` and :mod:`~hsim.aggregates.growth`:
 
 - a torque-free rigid body obeys Euler's equations. For ``I1 < I2 < I3`` and ``M² > 2 E I2`` the
@@ -12,7 +12,7 @@ REFERENCE.md §6 and the module docstrings of :mod:`hsim.aggregates.rigid`,
   ``I⁻¹ L``; bouncing with the inverse-inertia impulse law conserves momentum and angular
   momentum and sets ``u_n' = −e u_n`` (smooth: a normal impulse; rough: also ``u_t' = e_t u_t``);
 - conservative advancement never lets spinning aggregates interpenetrate;
-- BPCA in 2D has ``D = 2`` (REFERENCE.md §6).
+- BPCA in 2D has ``D = 2`` (docs/theory.md §6).
 """
 import math
 

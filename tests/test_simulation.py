@@ -157,7 +157,7 @@ def test_a_trajectory_without_anchors_still_resumes_bit_for_bit(make_gas, tmp_pa
     sync) is continued the same way: cut and resumed at t = 3, it ends as run straight on."""
     import shutil
     legacy = hsim.Simulation(output_scene(make_gas, tmp_path / "legacy.h5"))
-    legacy._keeps_anchors = False  # write as an hsim from before checkpoints carried them
+    legacy.engine._keeps_anchors = False  # write as an hsim from before checkpoints carried them
     legacy.attach_output()
     assert legacy.run(until=2.0) == "completed"
     legacy.close()
@@ -198,8 +198,8 @@ def test_an_event_budget_is_one_loop_call_where_refreshes_dominate(make_gas, mon
     scene = make_gas(2, "periodic", "elastic", n=100, seed=2, phi=0.002)
     sim = hsim.Simulation(scene)
     calls = []
-    run = sim.engine.run
-    monkeypatch.setattr(sim.engine, "run", lambda *a: calls.append(a) or run(*a))
+    run = sim.engine.loop.run
+    monkeypatch.setattr(sim.engine.loop, "run", lambda *a: calls.append(a) or run(*a))
     for k in range(1, 6):
         assert sim.run(events=50) == "max_events"
         assert sim.system.counters[0] == 50 * k
@@ -387,7 +387,7 @@ def test_running_backwards_in_time_is_refused(configs):
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_pressure_and_collision_rate_satisfy_the_exact_identity(make_gas, dim):
-    """``Z − 1 = (ωσ/2d)√(πm/T)`` (REFERENCE.md §4) between the summary's pressure and rate."""
+    """``Z − 1 = (ωσ/2d)√(πm/T)`` (docs/theory.md §4) between the summary's pressure and rate."""
     sim = hsim.Simulation(make_gas(dim, "periodic", n=400, seed=3))
     sim.run(events=60_000)
     s = sim.summary()
@@ -418,3 +418,29 @@ def test_a_run_with_nothing_left_to_happen_ends_in_free_flight(box):
                            "run": {"max_events": 10}})
     assert sim.run(events=10) == "free_flight"
     assert sim.time == 0.0 and sim.summary()["collisions"] == 0
+
+
+def test_the_schedule_orders_coincident_events_snaps_kicks_and_picks_the_sync():
+    """System events (hsim.schedule): checkpoints on frames, a kick a hair (< 1e-9 of its step)
+    from a frame moved onto it, coincident events in queue order, and the sync they take."""
+    from types import SimpleNamespace as NS
+
+    from hsim import schedule
+    from hsim.engine import protocol as P
+    gravity = NS(next_kick=2.0 + 1e-12, step=0.5)
+    sim = NS(time=1.0, frame=1, _writer=object(),
+             scene=NS(output=NS(every=1.0, checkpoint_every=2.0)),
+             engine=NS(observe_every=None, gravity=gravity))
+    queue = schedule.build(sim, 10.0)
+    assert [ev.name for ev in queue.events] == ["end", "frame", "checkpoint", "kick"]
+    t, due = queue.next(sim)
+    assert t == 2.0 and list(due) == ["frame", "checkpoint", "kick"]
+    assert gravity.next_kick == 2.0  # snapped onto the frame
+    assert schedule.sync_mode(due) == P.HOLD
+    assert schedule.sync_mode({"kick": due["kick"]}) == P.KICK
+    assert schedule.sync_mode({"end": queue.events[0]}) == P.LIGHT
+    assert schedule.sync_mode({"frame": due["frame"]}) == P.FULL
+    sim.frame = 2
+    gravity.next_kick = 2.7
+    t, due = queue.next(sim)
+    assert t == 2.7 and list(due) == ["kick"]
