@@ -1,16 +1,23 @@
-"""The ``hsim`` command line: ``run``, ``check``, ``info``, ``export`` and ``sweep``."""
+"""The ``hsim`` command line: ``run``, ``check``, ``info``, ``export``, ``sweep`` and ``validate``.
+
+The command is a process of its own, so it fixes glibc's mmap threshold for it
+(:mod:`hsim._malloc`): a run's peak memory is then the memory it uses. ``import hsim`` alone
+leaves the allocator as it is.
+"""
 import argparse
 import json
 import sys
 
 import numpy as np
 
+from ._malloc import fix_mmap_threshold
 from .errors import SceneError
 
 
 def main(argv=None):
     """Entry point of the ``hsim`` console script."""
     args = _parser().parse_args(argv)
+    fix_mmap_threshold()
     try:
         return args.func(args) or 0
     except SceneError as err:

@@ -27,7 +27,7 @@ from . import schedule
 from .collapse import CollapseError
 from .engine import protocol as P
 from .errors import SimulationError
-from .resolve import BODY_MODELS, resolve
+from .scene.resolve import BODY_MODELS, resolve
 from .scene import Scene, build_particles, load_scene
 
 
@@ -87,7 +87,7 @@ class Simulation:
 
     @property
     def scene(self):
-        """The resolved scene of the run (:func:`hsim.resolve.resolve`)."""
+        """The resolved scene of the run (:func:`hsim.scene.resolve.resolve`)."""
         return self.engine.scene
 
     @property
@@ -279,7 +279,7 @@ class Simulation:
 
 
 class _CheckpointParticles:
-    """The initial-particle fields :func:`hsim.resolve.resolve` reads, from a checkpoint (the
+    """The initial-particle fields :func:`hsim.scene.resolve.resolve` reads, from a checkpoint (the
     particles present, by id): a scene written before its defaults were resolved."""
 
     def __init__(self, ckpt):

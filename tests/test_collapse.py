@@ -8,7 +8,7 @@ import pytest
 import hsim
 from hsim.scene import load_scene
 
-from test_reference import THREE_V, THREE_X, exact_1d
+from three_balls import THREE_V, THREE_X, exact_1d
 
 ENGINES = ["fast", "reference"]
 E_C = 7 - 4 * math.sqrt(3)

@@ -1,66 +1,10 @@
-"""The Simulation front end: fast vs reference event by event, checkpoint/resume bit for bit,
-stopping rules, diagnostics and the read-only state."""
-import itertools
-
+"""The Simulation front end: checkpoint/resume bit for bit, stopping rules, diagnostics and the
+read-only state (the engines' bit-for-bit agreement is in tests/engine/test_reference.py)."""
 import numpy as np
 import pytest
 
 import hsim
 from hsim.io import read_trajectory
-
-# Collisions per case: 10^4 in 2D and 3D; 3000 in 1D, where equal spheres only swap velocities
-# and the reference engine's many refresh events would triple this file's runtime.
-COLLISIONS = {1: 3000, 2: 10**4, 3: 10**4}
-CASES = list(itertools.product([1, 2, 3], ["open", "periodic", "walls"],
-                               ["elastic", "restitution"]))
-
-
-def run_both(scene, until, events):
-    out = {}
-    for engine in ("fast", "reference"):
-        sim = hsim.Simulation(scene, engine=engine, log_capacity=events)
-        status = sim.run(until=until, events=events)
-        out[engine] = (status, sim)
-    return out
-
-
-@pytest.mark.parametrize("dim, box, model", CASES, ids=["-".join(map(str, c)) for c in CASES])
-def test_fast_and_reference_engines_agree_event_by_event(make_gas, dim, box, model):
-    """Random small systems (N = 20..60): the same collisions, in the same order, at the same
-    times; open clusters stop colliding, so they run to t = 15 instead of an event budget."""
-    case = CASES.index((dim, box, model))
-    # N = 20..60; periodic 3D needs N >= 40 for a box above the fast engine's 4·(2R) minimum
-    n = 40 + (7 * case) % 21 if (dim, box) == (3, "periodic") else 20 + (7 * case) % 41
-    # 1D gases of more than ~8 balls collapse at e = 0.8 (McNamara & Young): detection would
-    # end them early; this test compares the engines over the whole budget, so it is off here
-    scene = make_gas(dim, box, model, n=n, seed=case + 1, e=0.8, collapse={"detect": False})
-    until = 15.0 if box == "open" else None
-    budget = COLLISIONS[dim]
-    out = run_both(scene, until, budget)
-    (s_fast, fast), (s_ref, ref) = out["fast"], out["reference"]
-    assert s_fast == s_ref
-    assert s_fast in (("completed", "max_events") if box == "open" else ("max_events",))
-    log_f, log_r = fast.collision_log, ref.collision_log
-    assert len(log_f) == len(log_r) > (20 if box == "open" else budget // 2)
-    assert [c[:2] for c in log_f] == [c[:2] for c in log_r]
-    assert all(i < j for i, j, _ in log_f)
-    tf = np.array([c[2] for c in log_f])
-    tr = np.array([c[2] for c in log_r])
-    np.testing.assert_allclose(tf, tr, rtol=1e-9, atol=0)
-    assert np.all(np.diff(tf) >= 0.0)
-    df, dr = fast.diagnostics(), ref.diagnostics()
-    for key in ("events", "collisions", "wall_events"):
-        assert df[key] == dr[key], key
-    assert (df["wall_events"] > 0) == (box == "walls")
-    assert df["time"] == pytest.approx(dr["time"], rel=1e-9)
-    scale = np.abs(ref.state["position"]).max()
-    np.testing.assert_allclose(fast.state["position"], ref.state["position"], rtol=0,
-                               atol=1e-9 * scale)
-    np.testing.assert_allclose(fast.state["velocity"], ref.state["velocity"], rtol=0,
-                               atol=1e-9 * np.abs(ref.state["velocity"]).max())
-    assert df["energy_dissipated"] == pytest.approx(dr["energy_dissipated"], rel=1e-9, abs=0)
-    np.testing.assert_array_equal(fast.state["collisions"], ref.state["collisions"])
-    assert fast.state["collisions"].sum() == 2 * df["collisions"]
 
 
 # --- checkpoint and resume -------------------------------------------------------------------
@@ -187,9 +131,7 @@ def test_many_short_runs_agree_with_the_reference_engine(make_gas):
             assert sim.run(events=250) == "max_events"
         assert sim.system.counters[0] == 10**4
         logs[engine] = sim.collision_log
-    assert [c[:2] for c in logs["fast"]] == [c[:2] for c in logs["reference"]]
-    np.testing.assert_allclose([c[2] for c in logs["fast"]], [c[2] for c in logs["reference"]],
-                               rtol=1e-9, atol=0)
+    assert logs["fast"] == logs["reference"]  # the same pairs at the same times, to the bit
 
 
 def test_an_event_budget_is_one_loop_call_where_refreshes_dominate(make_gas, monkeypatch):

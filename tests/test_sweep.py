@@ -10,7 +10,7 @@ import hsim
 from hsim.cli import main
 from hsim.sweep import SweepError, derive_seed, expand, load_sweep, run_sweep
 
-from test_reference import THREE_V, THREE_X, exact_1d
+from three_balls import THREE_V, THREE_X, exact_1d
 
 E_VALUES = [0.05, 0.07, 0.075, 0.5]  # 7 − 4√3 = 0.0718 lies between 0.07 and 0.075
 

@@ -26,7 +26,7 @@ from ..errors import SimulationError
 from ..leapfrog import Leapfrog
 from ..outcome import Merger, ParticleView
 from ..predict import any_contact_ahead
-from ..resolve import collapse_on, collisions_config
+from ..scene.resolve import collapse_on, collisions_config
 from ..resolvers import MERGE, make_resolver
 from . import protocol as P
 from .events import (ACCUM_NAMES, BUDGET, COLLAPSED, COLLISIONS, COUNTER_NAMES, DISSIPATED,
@@ -148,7 +148,7 @@ class SphereEngine:
 
     def _collapse_rule(self, ckpt):
         """The scene's collapse handling, or None when it switches nothing on (no cost then).
-        The window is the scene's, resolved before (:func:`hsim.resolve.resolve`)."""
+        The window is the scene's, resolved before (:func:`hsim.scene.resolve.resolve`)."""
         if not collapse_on(self.scene):
             return None
         rule = CollapseRule(self.scene.collapse, self.system, self.resolver,

@@ -15,7 +15,7 @@ from hsim.overlap import first_overlap
 from hsim.scene import (Box, Particles, Restitution, Run, Scene, active_components,
                         apply_overrides, build_particles, load_scene)
 
-CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 THREE = {
     "name": "three-ball collapse",

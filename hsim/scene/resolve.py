@@ -13,8 +13,6 @@ escape criterion), which lives there and is not copied into ``collisions``.
 """
 import numpy as np
 
-from .collapse import default_window
-
 BODY_MODELS = ("stick", "aggregate_bounce")  # collision models run on rigid bodies
 
 
@@ -35,6 +33,7 @@ def resolve(scene, particles):
     cfg = scene.collapse
     if scene.collisions.model in BODY_MODELS or cfg.window is not None or not collapse_on(scene):
         return scene
+    from ..collapse import default_window  # the engine's kernels load only when needed
     window = default_window(_Velocities(particles.velocity, particles.radius))
     return scene.model_copy(update={"collapse": cfg.model_copy(update={"window": window})})
 

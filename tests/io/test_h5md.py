@@ -257,7 +257,7 @@ def test_mdanalysis_reads_the_file(tmp_path):
 
 def _spawn(mode, path):
     return subprocess.Popen([sys.executable, __file__, mode, str(path)], stdout=subprocess.PIPE,
-                            text=True, cwd=os.path.dirname(os.path.dirname(__file__)))
+                            text=True, cwd=os.path.dirname(os.path.dirname(os.path.dirname(__file__))))
 
 
 def _reported(lines, kind):
@@ -330,7 +330,7 @@ def _traced_writes(tmp_path, mode):
     log = tmp_path / "writes.txt"
     subprocess.run(["strace", "-f", "-xx", "-s", "4", "-e", "trace=pwrite64", "-o", str(log),
                     sys.executable, __file__, mode, str(tmp_path / "traced.h5")], check=True,
-                   capture_output=True, timeout=600, cwd=os.path.dirname(os.path.dirname(__file__)))
+                   capture_output=True, timeout=600, cwd=os.path.dirname(os.path.dirname(os.path.dirname(__file__))))
     writes = []
     for line in log.read_text().splitlines():
         m = WRITE.search(line)
@@ -449,7 +449,7 @@ def test_a_killed_file_with_a_corrupt_object_header_fails_fast(tmp_path):
              "try:\n    read_trajectory(sys.argv[1])\n"
              "except KeyError as e:\n    print(e)")
     out = subprocess.run([sys.executable, "-c", probe, str(path)], capture_output=True,
-                         text=True, timeout=120, cwd=os.path.dirname(os.path.dirname(__file__)))
+                         text=True, timeout=120, cwd=os.path.dirname(os.path.dirname(os.path.dirname(__file__))))
     assert "incorrect metadata checksum" in out.stdout, out.stderr[-2000:]
 
 
