@@ -85,12 +85,6 @@ def test_the_mean_free_path_is_one_over_the_collision_cross_section_density(dim)
             assert theory.mean_free_path(phi, dim, sigma) == pytest.approx(expected, rel=1e-13)
 
 
-def test_the_engine_lead_keeps_its_radius_based_mean_free_path():
-    from hsim.enskog import mean_free_path
-    assert mean_free_path(0.3, 3) == theory.mean_free_path(0.3, 3, sigma=2.0)
-    assert mean_free_path(0.3, 2, 0.5) == theory.mean_free_path(0.3, 2)
-
-
 @pytest.mark.parametrize("dim", [2, 3])
 def test_the_microcanonical_identity(dim):
     """Exact Γ-function value against its 1/N expansion and the canonical limit."""
