@@ -190,25 +190,15 @@ def _progress(sim, until, disabled):
 
 def cmd_check(args):
     """``hsim check``: validate, then print the resolved scene and its active components."""
-    from .scene import active_components, build_particles, load_scene
+    from .scene import active_components, build_particles, load_scene, short_yaml
     scene = load_scene(args.scene, args.set)
     data = build_particles(scene)
-    print(scene.to_yaml().rstrip() if data.n <= 20 else _short_yaml(scene))
+    print(scene.to_yaml().rstrip() if data.n <= 20 else short_yaml(scene))
     print(f"# {data.n} particles, all checks passed")
     print("# components:")
     for name, what in active_components(scene).items():
         print(f"#   {name}: {what}")
     return 0
-
-
-def _short_yaml(scene):
-    d = scene.to_dict()
-    parts = d.get("particles", {})
-    for k in ("position", "velocity"):
-        if isinstance(parts.get(k), list):
-            parts[k] = f"<{len(parts[k])} rows>"
-    import yaml
-    return yaml.safe_dump(d, sort_keys=False, default_flow_style=None).rstrip()
 
 
 def cmd_info(args):

@@ -43,6 +43,25 @@ def test_check_applies_overrides(three_ball, capsys):
     assert "restitution e=0.25" in capsys.readouterr().out
 
 
+def test_check_of_a_large_scene_of_groups_shortens_every_group(tmp_path, capsys):
+    # more than 20 particles in a list of groups: the header shortens each group's lists
+    scene = {"dimension": 2, "box": {"kind": "periodic", "size": [40.0, 40.0]},
+             "run": {"until": 1.0},
+             "particles": [
+                 {"position": [[1.0 + 2.0 * k, 1.0] for k in range(18)]
+                  + [[1.0 + 2.0 * k, 5.0] for k in range(12)],
+                  "velocity": [[1.0, 0.0]] * 30, "radius": 0.5},
+                 {"position": [[1.0 + 2.0 * k, 39.0] for k in range(3)],
+                  "velocity": [[0.0, 0.0]] * 3, "radius": 0.25}]}
+    path = tmp_path / "groups.yaml"
+    path.write_text(yaml.safe_dump(scene))
+    assert main(["check", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "# 33 particles, all checks passed" in out
+    for rows in (30, 3):
+        assert f"position: <{rows} rows>" in out and f"velocity: <{rows} rows>" in out
+
+
 def test_run_with_overrides_writes_the_summary_json(three_ball, tmp_path, capsys):
     path = tmp_path / "summary.json"
     code = main(["run", three_ball, "--set", "run.until=50", "--set", "collisions.e=0.2",
