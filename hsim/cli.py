@@ -6,7 +6,9 @@ leaves the allocator as it is.
 """
 import argparse
 import json
+import signal
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -20,6 +22,9 @@ def main(argv=None):
     fix_mmap_threshold()
     try:
         return args.func(args) or 0
+    except KeyboardInterrupt:  # before or after a run, which itself stops cleanly
+        print("hsim: interrupted", file=sys.stderr)
+        return 128 + signal.SIGINT
     except SceneError as err:
         print(f"hsim: invalid scene: {err}", file=sys.stderr)
         return 2
@@ -105,8 +110,16 @@ def cmd_sweep(args):
 
 
 def cmd_run(args):
-    """``hsim run``: build or resume the simulation, run it, print and save the summary."""
-    from .simulation import Simulation, SimulationError
+    """``hsim run``: build or resume the simulation, run it, print and save the summary.
+
+    SIGINT (Ctrl-C) and SIGTERM stop the run cleanly at its next chunk boundary
+    (:meth:`hsim.Simulation.run`): the trajectory gets a checkpoint there, or, for a scene
+    without an output section, a standalone checkpoint is written (:func:`_stop_checkpoint`);
+    the summary (status ``interrupted``) is printed as one line with where to continue from,
+    and written if asked, and the
+    exit code is 128 + the signal (130 for SIGINT, 143 for SIGTERM). ``hsim run --resume``
+    continues from that checkpoint."""
+    from .simulation import INTERRUPTED, Simulation, SimulationError
     if args.resume:
         sim = Simulation.from_checkpoint(args.resume, engine=args.engine)
         if sim.scene.output is not None:
@@ -123,19 +136,23 @@ def cmd_run(args):
     run = sim.scene.run
     events = None
     if run.max_events is not None:
-        events = max(0, run.max_events - sim.diagnostics()["events"])
+        events = max(0, run.max_events - sim.engine.counts()["events"])
     bar = _progress(sim, run.until, disabled=args.no_progress)
     failure = None
     try:
-        sim.run(until=run.until, events=events, progress=bar.update if bar else None)
+        status = sim.run(until=run.until, events=events, progress=bar.update if bar else None,
+                         signals=(signal.SIGINT, signal.SIGTERM))
     except SimulationError as err:  # e.g. collapse.action: error; the summary is still written
-        failure = err
+        failure, status = err, None
     finally:
         if bar:
             bar.close()
         sim.close()
     summary = sim.summary()
-    print(format_summary(summary))
+    line = format_summary(summary)
+    if status == INTERRUPTED:
+        line += f"; {_stop_line(sim, args)}"
+    print(line)
     if args.summary_json:
         with open(args.summary_json, "w") as f:
             json.dump(_jsonable(summary), f, indent=2)
@@ -144,7 +161,31 @@ def cmd_run(args):
     if failure is not None:
         print(f"hsim: {failure}", file=sys.stderr)
         return 3
+    if status == INTERRUPTED:
+        by = sim.stopped_by
+        return 128 + (by if isinstance(by, int) else signal.SIGINT)
     return 0
+
+
+def _stop_line(sim, args):
+    """What an interrupted ``hsim run`` says (and where its checkpoint went)."""
+    by = sim.stopped_by
+    name = signal.Signals(by).name if isinstance(by, int) else "a stop request"
+    if sim.scene.output is not None:
+        path = args.resume or sim.scene.output.path
+    else:
+        path = _stop_checkpoint(args)
+        sim.save_checkpoint(path)
+    return f"stopped by {name}; continue with: hsim run --resume {path}"
+
+
+def _stop_checkpoint(args):
+    """Where an interrupted run of a scene without output keeps its state: the standalone
+    checkpoint it was resumed from (written afresh, atomically), else ``<scene>.stop.h5`` in
+    the working directory for a scene file ``<scene>.yaml``."""
+    if args.resume:
+        return args.resume
+    return f"{Path(args.scene).stem}.stop.h5"
 
 
 def format_summary(s):

@@ -17,7 +17,10 @@ Example::
     sim.run(until=5.0)
     print(sim.diagnostics()["collisions"])
 """
+import contextlib
 import math
+import signal
+import threading
 import time as _time
 
 import numpy as np
@@ -29,6 +32,8 @@ from .engine import protocol as P
 from .errors import SimulationError
 from .scene.resolve import BODY_MODELS, resolve
 from .scene import Scene, build_particles, load_scene
+
+INTERRUPTED = "interrupted"  # the status of a run stopped by request_stop() or a signal
 
 
 def engine_class(scene):
@@ -56,6 +61,9 @@ class Simulation:
     aggregates ``bodies``, ``n_bodies``, ``cluster_sizes``, ``cluster_size_distribution``,
     ``set_collisions``, ``set_gravity``, ``observe_every``.
     """
+
+    stopped_by = None  # what stopped the last run early: a signal number, "request", or None
+    _stop = None  # a stop requested of the run in progress (request_stop)
 
     def __init__(self, scene, *, engine=None, _checkpoint=None, **engine_options):
         scene = scene if isinstance(scene, Scene) else load_scene(scene)
@@ -130,28 +138,41 @@ class Simulation:
         return self.engine.summary(self.status, self.wall_s, self.cpu_s)
 
     # -- running -----------------------------------------------------------------------------
-    def run(self, until=None, events=None, progress=None):
+    def run(self, until=None, events=None, progress=None, *, signals=(signal.SIGINT,)):
         """Run to absolute time ``until`` and/or for ``events`` more collisions (for spheres
         collisions and wall events, for aggregates contacts).
 
         Frames and checkpoints of the scene's ``output`` are written on the way at their exact
         times. ``progress`` is an optional callable ``progress(sim)`` called between chunks.
         Returns the final status: ``completed`` (reached ``until``), ``max_events``,
-        ``free_flight`` (no ``until``, and no event can ever happen again) or ``collapsed`` (an
+        ``free_flight`` (no ``until``, and no event can ever happen again), ``collapsed`` (an
         inelastic collapse was detected: :attr:`collapse_report` says where; under
-        ``collapse.action: error`` a :class:`~hsim.collapse.CollapseError` is raised). Other
-        failures raise :class:`~hsim.errors.SimulationError` (status ``stalled`` or
-        ``too_big``).
+        ``collapse.action: error`` a :class:`~hsim.collapse.CollapseError` is raised) or
+        ``interrupted``. Other failures raise :class:`~hsim.errors.SimulationError` (status
+        ``stalled`` or ``too_big``).
+
+        **Stopping.** :meth:`request_stop` (from a progress callback, another thread or a
+        signal handler) or one of ``signals`` (default Ctrl-C: SIGINT; its KeyboardInterrupt
+        becomes this clean stop; a handler is installed only in the main thread, only for the
+        run, and not over a signal that is ignored) stops the run at the next chunk boundary,
+        never inside the compiled loop: the run then ends after the next collision as a run by
+        event count ends there (synchronised at that collision), so that stopping it after
+        ``k`` events in all is the same as ``run(until, events=k)``, bit for bit. An attached
+        trajectory gets a checkpoint there (no frame: the frames stay those of the cadence),
+        and :attr:`stopped_by` says what stopped it. Like every checkpoint, that sync shapes
+        the bits of what follows: the run continued (or resumed from the file) is the one that
+        stopped at that event.
 
         One run, in order::
 
             engine.start()                         # open a gravity step left closed
             loop:
+                if a stop is requested: budget = one more collision (status interrupted)
                 t, due = schedule.next()           # end, observation, frame, checkpoint, kick
                 status = engine.advance(t, budget) # collisions before t, one chunk
                 if status is OUTCOME:              # e.g. spheres merge
                     outcome.apply(engine, engine.outcome())
-                    if the budget is spent: return max_events
+                    if the budget is spent: return max_events (or interrupted)
                     continue
                 if status is COLLAPSED: return collapsed (or raise)
                 progress(sim)
@@ -166,6 +187,7 @@ class Simulation:
                 for event in due: event.after()    # kick: open the next step, predict afresh
                 if end in due: return completed
             finally: engine.record()               # aggregates record their cluster sizes
+            if interrupted: write a checkpoint to the attached trajectory
         """
         if until is None and events is None:
             raise ValueError("run: give until=<time> and/or events=<count>")
@@ -175,8 +197,10 @@ class Simulation:
                              f"{self.time}")
         budget_end = math.inf if events is None else self.engine.budget_count() + int(events)
         wall0, cpu0 = _time.perf_counter(), _time.process_time()
+        self.stopped_by = None
         try:
-            status = self._drive(schedule.build(self, t_end), budget_end, progress)
+            with self._stop_on(signals):
+                status = self._drive(schedule.build(self, t_end), budget_end, progress)
         except SimulationError as err:
             self.status = getattr(err, "status", "collapsed" if isinstance(err, CollapseError)
                                   else self.status)
@@ -185,19 +209,50 @@ class Simulation:
             self.wall_s += _time.perf_counter() - wall0
             self.cpu_s += _time.process_time() - cpu0
             self.engine.record()
+            self.stopped_by, self._stop = self._stop, None
         self.status = status
+        if status == INTERRUPTED and self._writer is not None:
+            self._writer.write_checkpoint(self.checkpoint())
         return status
+
+    def request_stop(self, reason="request"):
+        """Ask the run in progress to stop at its next chunk boundary (:meth:`run`); safe to
+        call from a signal handler or another thread. A request made before :meth:`run` stops
+        that run at its first chunk boundary. ``reason`` ends up in :attr:`stopped_by`."""
+        if self._stop is None:
+            self._stop = reason
+
+    @contextlib.contextmanager
+    def _stop_on(self, signals):
+        """Turn ``signals`` into :meth:`request_stop` while the block runs (main thread only;
+        signals that are ignored, e.g. SIGINT of a background job, stay ignored)."""
+        old = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in signals:
+                if signal.getsignal(sig) is not signal.SIG_IGN:
+                    old[sig] = signal.signal(sig, lambda signum, frame: self.request_stop(signum))
+        try:
+            yield
+        finally:
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
 
     def _drive(self, queue, budget_end, progress):
         engine = self.engine
         engine.start()
+        budget, stopping = budget_end, False
         while True:
+            if self._stop is not None and not stopping:
+                # end as a run by event count does, one collision on: the same bits as
+                # run(events=k) with k the count it then stopped at
+                stopping = True
+                budget = min(budget_end, engine.budget_count() + 1)
             t_sys, due = queue.next(self)
-            status = engine.advance(t_sys, budget_end)
+            status = engine.advance(t_sys, budget)
             if status == P.OUTCOME:
                 outcomes.apply(engine, engine.outcome())
-                if engine.budget_count() >= budget_end:
-                    return P.MAX_EVENTS
+                if engine.budget_count() >= budget:
+                    return self._budget_spent(budget_end)
                 continue
             if status == P.COLLAPSED:
                 if engine.collapse.action == "error":
@@ -206,9 +261,9 @@ class Simulation:
             if progress is not None:
                 progress(self)
             if status == P.CHUNK:
-                if engine.budget_count() >= budget_end:
+                if engine.budget_count() >= budget:
                     engine.stop_at_last_event()
-                    return P.MAX_EVENTS
+                    return self._budget_spent(budget_end)
                 if engine.chunk_done(t_sys) == P.FREE_FLIGHT:
                     return P.FREE_FLIGHT
                 continue
@@ -226,6 +281,11 @@ class Simulation:
                 ev.after(self, due)
             if "end" in due:
                 return P.COMPLETED
+
+    def _budget_spent(self, budget_end):
+        """The status of a run whose budget is spent: ``max_events``, or ``interrupted`` when
+        the budget was the one event a stop request leaves."""
+        return P.MAX_EVENTS if self.engine.budget_count() >= budget_end else INTERRUPTED
 
     # -- output ------------------------------------------------------------------------------
     def attach_output(self, path=None, resume=False):
