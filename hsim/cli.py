@@ -8,6 +8,7 @@ import argparse
 import json
 import signal
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +47,8 @@ def _parser():
                    "last checkpoint (same event history, bit for bit)")
     r.add_argument("--engine", choices=("fast", "reference"), help="override scene.engine")
     r.add_argument("--plot", metavar="PNG", help="plot the energy against time (matplotlib)")
-    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="a progress bar on standard error (default: when it is a terminal)")
     r.set_defaults(func=cmd_run)
     c = sub.add_parser("check", help="validate a scene and show what it turns on")
     c.add_argument("scene")
@@ -137,7 +139,7 @@ def cmd_run(args):
     events = None
     if run.max_events is not None:
         events = max(0, run.max_events - sim.engine.counts()["events"])
-    bar = _progress(sim, run.until, disabled=args.no_progress)
+    bar = _progress(sim, run.until, run.max_events, args.progress)
     failure = None
     try:
         status = sim.run(until=run.until, events=events, progress=bar.update if bar else None,
@@ -205,28 +207,49 @@ def format_summary(s):
 
 
 class _Bar:
-    def __init__(self, total):
+    """The progress bar of ``hsim run`` on standard error: simulated time against ``until``
+    (or, without it, events against ``max_events``), events, collisions per second of wall time
+    and the time left, from the engine's live clock (``engine.live_time``: ``sim.time`` stays
+    at the last sync); redrawn at most every :attr:`EVERY_S`."""
+
+    EVERY_S = 0.2
+
+    def __init__(self, sim, until, max_events):
         from tqdm import tqdm
-        self.t = tqdm(total=total, unit="t", dynamic_ncols=True, leave=False)
+        self.by_time = until is not None
+        counts = sim.engine.counts()
+        self.start = (time.perf_counter(), counts["collisions"])
+        self.last = 0.0
+        if self.by_time:
+            total, initial, what = float(until), float(sim.time), "t={n:.6g}/{total:.6g}"
+        else:
+            total, initial, what = int(max_events), counts["events"], "{n}/{total} events"
+        self.bar = tqdm(total=total, initial=initial, file=sys.stderr, dynamic_ncols=True,
+                        leave=False, mininterval=0,
+                        bar_format="{l_bar}{bar}| " + what + " [{elapsed}<{remaining}{postfix}]")
 
     def update(self, sim):
-        self.t.n = min(sim.time if sim.time else 0.0, self.t.total or sim.time)
-        self.t.set_postfix(collisions=_collisions(sim), refresh=False)
-        self.t.refresh()
+        now = time.perf_counter()
+        if now - self.last < self.EVERY_S:
+            return
+        self.last = now
+        counts = sim.engine.counts()
+        done = sim.engine.live_time if self.by_time else counts["events"]
+        wall0, coll0 = self.start
+        rate = (counts["collisions"] - coll0) / max(now - wall0, 1e-9)
+        self.bar.set_postfix_str(f"events={counts['events']} {rate:.3g} coll/s", refresh=False)
+        self.bar.n = min(done, self.bar.total)  # the time left is from (n - initial) / elapsed
+        self.bar.refresh()
 
     def close(self):
-        self.t.close()
+        self.bar.close()
 
 
-def _collisions(sim):
-    """Collisions so far, cheaply."""
-    return sim.engine.counts()["collisions"]
-
-
-def _progress(sim, until, disabled):
-    if disabled or not sys.stderr.isatty():
+def _progress(sim, until, max_events, wanted):
+    """The bar of a run: ``wanted`` True or False, or None for "when stderr is a terminal"."""
+    if wanted is False or (wanted is None and not sys.stderr.isatty()):
         return None
-    return _Bar(until)
+    return _Bar(sim, until, max_events)
 
 
 def cmd_check(args):

@@ -143,7 +143,11 @@ class Simulation:
         collisions and wall events, for aggregates contacts).
 
         Frames and checkpoints of the scene's ``output`` are written on the way at their exact
-        times. ``progress`` is an optional callable ``progress(sim)`` called between chunks.
+        times. ``progress`` is an optional callable ``progress(sim)`` called between chunks,
+        at least about every 0.25 s of wall time (the driver cuts the engine's work at
+        simulated times chosen for that, which changes nothing of the history: ``_Pace``);
+        ``sim.engine.live_time`` is then the time of the latest event (``sim.time`` stays at
+        the last sync).
         Returns the final status: ``completed`` (reached ``until``), ``max_events``,
         ``free_flight`` (no ``until``, and no event can ever happen again), ``collapsed`` (an
         inelastic collapse was detected: :attr:`collapse_report` says where; under
@@ -169,17 +173,19 @@ class Simulation:
             loop:
                 if a stop is requested: budget = one more collision (status interrupted)
                 t, due = schedule.next()           # end, observation, frame, checkpoint, kick
-                status = engine.advance(t, budget) # collisions before t, one chunk
-                if status is OUTCOME:              # e.g. spheres merge
-                    outcome.apply(engine, engine.outcome())
+                t_stop = pace.stop(t)              # t, or a cut before it (~0.25 s of wall)
+                status = engine.advance(t_stop, budget)  # collisions before t_stop, one chunk
+                if status is COLLAPSED: return collapsed (or raise)
+                if status is OUTCOME: outcome.apply(engine, engine.outcome())  # e.g. merge
+                progress(sim)
+                if status is OUTCOME:
                     if the budget is spent: return max_events (or interrupted)
                     continue
-                if status is COLLAPSED: return collapsed (or raise)
-                progress(sim)
                 if status is CHUNK:
                     if the budget is spent: engine.stop_at_last_event(); return max_events
                     if engine.chunk_done(t) is FREE_FLIGHT: return free_flight
                     continue
+                if t_stop < t: continue            # a cut: nothing synchronised
                 if t is inf: engine.stop_at_last_event(); return free_flight
                 engine.sync(t, schedule.sync_mode(due))
                 for event in due: event.before()   # kick: closing half-kick
@@ -240,6 +246,7 @@ class Simulation:
     def _drive(self, queue, budget_end, progress):
         engine = self.engine
         engine.start()
+        pace = _Pace(engine.live_time)
         budget, stopping = budget_end, False
         while True:
             if self._stop is not None and not stopping:
@@ -248,24 +255,31 @@ class Simulation:
                 stopping = True
                 budget = min(budget_end, engine.budget_count() + 1)
             t_sys, due = queue.next(self)
-            status = engine.advance(t_sys, budget)
-            if status == P.OUTCOME:
-                outcomes.apply(engine, engine.outcome())
-                if engine.budget_count() >= budget:
-                    return self._budget_spent(budget_end)
-                continue
+            t_stop = pace.stop(t_sys)
+            wall0 = _time.perf_counter()
+            status = engine.advance(t_stop, budget)
             if status == P.COLLAPSED:
                 if engine.collapse.action == "error":
                     raise CollapseError(engine.collapse_report)
                 return P.COLLAPSED
+            if status == P.OUTCOME:
+                outcomes.apply(engine, engine.outcome())
+            pace.update(t_stop if status == P.REACHED else engine.live_time,
+                        _time.perf_counter() - wall0)
             if progress is not None:
                 progress(self)
+            if status == P.OUTCOME:
+                if engine.budget_count() >= budget:
+                    return self._budget_spent(budget_end)
+                continue
             if status == P.CHUNK:
                 if engine.budget_count() >= budget:
                     engine.stop_at_last_event()
                     return self._budget_spent(budget_end)
                 if engine.chunk_done(t_sys) == P.FREE_FLIGHT:
                     return P.FREE_FLIGHT
+                continue
+            if t_stop < t_sys:  # a cut of the pace (_Pace): nothing to synchronise, go on
                 continue
             if t_sys == math.inf:  # REACHED at t = inf: no event is left, ever
                 engine.stop_at_last_event()
@@ -336,6 +350,47 @@ class Simulation:
         """Write a standalone checkpoint file (atomically: a crash never leaves a torn file)."""
         from .io.checkpoint import save_checkpoint
         save_checkpoint(path, self.checkpoint())
+
+
+class _Pace:
+    """Where the driver cuts the engine's work, so that it has control back (for ``progress``
+    and stop requests) about every :attr:`TARGET_S` of wall time, whatever a chunk of events
+    costs: the engine is told to stop :attr:`span` of simulated time past what is done
+    (:attr:`frontier`), the span set from the simulated time the last call covered per second
+    of wall time (and growing at most :attr:`GROWTH`-fold per call, from a first span of
+    :attr:`FIRST` of the way to the first system event).
+
+    A cut is a ``REACHED`` before the next system event: nobody is synchronised there and the
+    loop goes on from the very same state, so cuts never change the history
+    (``tests/test_interrupt.py`` runs regression scenes with cuts everywhere). Runs with no
+    finite stop (by event count alone) are not cut: there a whole chunk without events is how
+    free flight is found, and the chunks must stay where they are.
+    """
+
+    TARGET_S = 0.25  # wall time between two returns of the engine
+    GROWTH = 8.0
+
+    FIRST = 1e-6  # the first span, as a fraction of the way to the first system event
+
+    def __init__(self, t0):
+        self.frontier = t0  # everything before it is done
+        self.span = None
+
+    def stop(self, t_sys):
+        """The stop time of the next call: ``t_sys`` (the next system event), or a cut before."""
+        if t_sys == math.inf:
+            return t_sys
+        if self.span is None:
+            self.span = self.FIRST * (t_sys - self.frontier)
+        t = self.frontier + self.span
+        return t if self.frontier < t < t_sys else t_sys
+
+    def update(self, frontier, wall_s):
+        """After a call that took ``wall_s`` and did everything before ``frontier``."""
+        covered = frontier - self.frontier
+        self.frontier = frontier
+        if covered > 0 and wall_s > 0:
+            self.span = min(covered / wall_s * self.TARGET_S, self.GROWTH * covered)
 
 
 class _CheckpointParticles:

@@ -6,8 +6,11 @@ events in all is ``run(until, events=k)`` bit for bit, and so is everything afte
 """
 import json
 import os
+import random
 import signal
 import threading
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +19,10 @@ import yaml
 import hsim
 from hsim.cli import main
 from hsim.io import load_checkpoint, read_trajectory
+from hsim.simulation import _Pace
+from regression_scenes import SCENES, fingerprint, scene
+
+GOLDEN = json.loads((Path(__file__).parent / "data/regression.json").read_text())
 
 # 2D elastic gas: ~2e6 collisions per second of wall time, 6000 per unit of simulated time
 GAS = {
@@ -130,3 +137,72 @@ def test_sigterm_stops_hsim_run_with_143_and_a_standalone_checkpoint(tmp_path, c
     ref.run(until=GAS["run"]["until"], events=s["events"])
     resumed = hsim.Simulation.from_checkpoint(tmp_path / "gas.stop.h5")
     assert state_bytes(resumed) == state_bytes(ref)
+
+
+# --- the pace: the driver has control back often, and its cuts change nothing ---------------
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_cuts_of_the_pace_anywhere_leave_the_history_unchanged(name, monkeypatch):
+    """The regression scenes, their engine's work cut at hundreds of random times each (fewer in
+    those that collapse early): the same
+    final states, bit for bit."""
+    until = SCENES[name][1]
+    rng = random.Random(name)
+    cuts = []
+
+    def update(self, frontier, wall_s):
+        self.frontier = frontier
+        self.span = until / 300 * rng.uniform(0.001, 1.0)
+
+    def stop(self, t_sys, original=_Pace.stop):
+        t = original(self, t_sys)
+        cuts.append(t < t_sys)
+        return t
+
+    monkeypatch.setattr(_Pace, "FIRST", 1e-3)
+    monkeypatch.setattr(_Pace, "update", update)
+    monkeypatch.setattr(_Pace, "stop", stop)
+    sim = hsim.Simulation(scene(name))
+    sim.run(until=until)
+    assert sum(cuts) > 10
+    assert fingerprint(sim) == GOLDEN["final"][name]
+
+
+def test_progress_comes_at_least_every_second_with_the_live_clock():
+    """The reference engine takes seconds for one chunk of 20 events per particle: the pace
+    cuts it, and the callback sees the engine's live clock move while ``sim.time`` waits for
+    the next sync."""
+    scene = {**GAS, "engine": "reference",
+             "particles": {**GAS["particles"], "generate": {**GAS["particles"]["generate"],
+                                                            "n": 1000}}}
+    sim = hsim.Simulation(hsim.load_scene(scene))
+    calls = []
+
+    def progress(s):
+        calls.append((time.perf_counter(), s.engine.live_time, s.time))
+        if calls[-1][0] - calls[0][0] > 4.0:
+            s.request_stop()
+
+    start = time.perf_counter()
+    assert sim.run(until=1000.0, progress=progress) == "interrupted"
+    wall = np.array([start] + [c[0] for c in calls])
+    assert np.diff(wall).max() < 1.0, np.diff(wall).max()
+    live = np.array([c[1] for c in calls])
+    assert np.all(np.diff(live) > 0) and live[-1] > 0
+    assert all(c[2] == 0.0 for c in calls)  # no sync on the way: sim.time is still 0
+    assert sim.time == pytest.approx(live[-1], rel=1e-3)
+
+
+def test_hsim_run_progress_bar_shows_the_live_clock(tmp_path, capsys):
+    scene = tmp_path / "gas.yaml"
+    scene.write_text(yaml.safe_dump({**GAS, "run": {"until": 300.0}}))
+    assert main(["run", str(scene), "--progress"]) == 0
+    err = capsys.readouterr().err
+    draws = [d for d in err.split("\r") if "coll/s" in d]
+    assert len(draws) >= 3, err  # about 1 s of run, redrawn every 0.2 s
+    times = [float(d.split("t=")[1].split("/")[0]) for d in draws]
+    assert times == sorted(times) and 0 < times[0] < times[-1] <= 300.0
+    assert all("/300 [" in d and "events=" in d for d in draws)
+    for flag in (["--no-progress"], []):  # off, and off by default when stderr is no terminal
+        assert main(["run", str(scene), "--set", "run.until=10", *flag]) == 0
+        assert capsys.readouterr().err == ""

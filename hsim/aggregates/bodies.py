@@ -735,6 +735,14 @@ class BodyEngine:
             "per_particle": pp,
         }
 
+    @property
+    def live_time(self):
+        """The absolute time of the latest event processed (read-only, O(N)): between syncs
+        :attr:`time` stays at the last one while the event loop runs on; a progress bar
+        shows this."""
+        a = self.a
+        return max(self.time, float(a.tloc[a.alive != 0].max(initial=self.time)))
+
 
 class _BodyLeapfrog(KickClock):
     """The leapfrog bookkeeping of an aggregate run with gravity

@@ -33,7 +33,9 @@ then the events' actions (``engine.kick_close(mode)``, ``engine.observe()``, fra
 
 The other methods and attributes:
 
-- ``time`` (absolute time of the last synchronisation), ``name`` (as in the summary),
+- ``time`` (absolute time of the last synchronisation), ``live_time`` (read-only: the
+  absolute time of the latest event processed, which runs ahead of ``time`` between syncs;
+  what progress shows), ``name`` (as in the summary),
   ``gravity`` (the leapfrog's step state, :class:`hsim.leapfrog.KickClock`, or ``None``),
   ``observe_every`` (time between :meth:`observe` records, or ``None``);
 - ``start()`` before a run (opens a closed gravity step), ``record()`` at its end;

@@ -554,6 +554,13 @@ class SphereEngine:
             arrays["engine_row"] = rows(np.arange(s.n), -1)
         return arrays
 
+    @property
+    def live_time(self):
+        """The absolute time of the latest event processed (read-only, O(N)): between syncs
+        :attr:`time` stays at the last one while the event loop runs on; a progress bar
+        shows this."""
+        return max(self.time, self.loop.origin + float(self.system.tloc.max(initial=0.0)))
+
 
 def present_rows(ckpt):
     """The checkpoint rows that hold particles (all, unless spheres merged away)."""
