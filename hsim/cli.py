@@ -41,10 +41,12 @@ def _parser():
     r.add_argument("scene", nargs="?", help="scene YAML (omit with --resume)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scene key, e.g. --set collisions.e=0.1")
-    r.add_argument("--out", help="trajectory path (overrides output.path)")
+    r.add_argument("--out", help="trajectory path (overrides output.path; on a scene without "
+                   "output, frames every run.until/100, checkpoints every run.until/10)")
     r.add_argument("--summary-json", help="write the run summary as JSON here")
     r.add_argument("--resume", metavar="PATH", help="continue the run from this H5MD file's "
-                   "last checkpoint (same event history, bit for bit)")
+                   "last checkpoint, or a standalone checkpoint (same event history, bit for "
+                   "bit); only --set run.until=T and --set run.max_events=N may change")
     r.add_argument("--engine", choices=("fast", "reference"), help="override scene.engine")
     r.add_argument("--plot", metavar="PNG", help="plot the energy against time (matplotlib)")
     r.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
@@ -121,20 +123,8 @@ def cmd_run(args):
     and written if asked, and the
     exit code is 128 + the signal (130 for SIGINT, 143 for SIGTERM). ``hsim run --resume``
     continues from that checkpoint."""
-    from .simulation import INTERRUPTED, Simulation, SimulationError
-    if args.resume:
-        sim = Simulation.from_checkpoint(args.resume, engine=args.engine)
-        if sim.scene.output is not None:
-            sim.attach_output(args.resume, resume=True)
-    else:
-        if not args.scene:
-            raise ValueError("run: give a scene file, or --resume PATH")
-        overrides = list(args.set)
-        if args.out:
-            overrides.append(f"output.path={json.dumps(args.out)}")
-        sim = Simulation.from_yaml(args.scene, overrides, engine=args.engine)
-        if sim.scene.output is not None:
-            sim.attach_output()
+    from .simulation import INTERRUPTED, SimulationError
+    sim = _resumed(args) if args.resume else _fresh(args)
     run = sim.scene.run
     events = None
     if run.max_events is not None:
@@ -167,6 +157,68 @@ def cmd_run(args):
         by = sim.stopped_by
         return 128 + (by if isinstance(by, int) else signal.SIGINT)
     return 0
+
+
+RESUMABLE = ("run.until", "run.max_events")  # the keys --set may change on --resume
+
+
+def _resumed(args):
+    """The simulation of ``hsim run --resume PATH [--set run.until=T] [--set
+    run.max_events=N]``: the run of the checkpoint, extended (or shortened) to the new end;
+    every other key is part of the history and is refused, naming it."""
+    from .io.checkpoint import load_checkpoint
+    from .scene import load_scene
+    from .simulation import Simulation
+    if args.scene:
+        raise ValueError(f"run: give a scene file or --resume PATH, not both (got "
+                         f"{args.scene} and --resume {args.resume})")
+    if args.out:
+        raise ValueError("--out: a resumed run continues the file it resumes; got "
+                         f"--out {args.out}")
+    for item in args.set:
+        key = item.split("=", 1)[0].strip()
+        if key not in RESUMABLE:
+            raise ValueError(f"--set {item}: {' and '.join(RESUMABLE)} can change on resume; "
+                             f"got {key}")
+    import yaml
+    ckpt = load_checkpoint(args.resume)
+    scene = load_scene(yaml.safe_load(ckpt["scene_yaml"]), args.set)
+    sim = Simulation(scene, engine=args.engine, _checkpoint=ckpt)
+    if sim.scene.output is not None:
+        sim.attach_output(args.resume, resume=True)
+    return sim
+
+
+def _fresh(args):
+    """The simulation of ``hsim run SCENE``, its trajectory opened. ``--out PATH`` on a scene
+    without an output section implies the default cadences: a frame every ``run.until / 100``
+    and a checkpoint every ``run.until / 10`` (``output.checkpoint_every``'s default)."""
+    from .scene import load_scene
+    from .simulation import Simulation
+    if not args.scene:
+        raise ValueError("run: give a scene file, or --resume PATH")
+    overrides = list(args.set)
+    if args.out:
+        overrides.append(f"output.path={json.dumps(args.out)}")
+        if not _has_output(args.scene, args.set):
+            until = load_scene(args.scene, args.set).run.until
+            if until is None:
+                raise ValueError("--out: the scene has no output section and no run.until "
+                                 "to set its frames by; give --set output.every=DT")
+            overrides.append(f"output.every={until / 100!r}")
+    sim = Simulation.from_yaml(args.scene, overrides, engine=args.engine)
+    if sim.scene.output is not None:
+        sim.attach_output()
+    return sim
+
+
+def _has_output(scene, overrides):
+    """Whether the scene file or an override gives an output section."""
+    import yaml
+    with open(scene) as f:
+        data = yaml.safe_load(f) or {}
+    return (isinstance(data, dict) and data.get("output") is not None
+            or any(o.split("=", 1)[0].strip().split(".")[0] == "output" for o in overrides))
 
 
 def _stop_line(sim, args):

@@ -11,7 +11,7 @@ import yaml
 
 import hsim
 from hsim.cli import main
-from hsim.io import read_header, read_trajectory
+from hsim.io import load_checkpoint, read_header, read_trajectory
 
 SUMMARY_KEYS = ("status", "time", "events", "collisions", "wall_s", "cpu_s", "collisions_per_s",
                 "energy_initial", "energy_final", "energy_dissipated", "momentum_drift",
@@ -155,6 +155,71 @@ def test_run_resume_continues_an_interrupted_run_bit_for_bit(tmp_path, capsys):
     np.testing.assert_array_equal(resumed["time"], np.arange(9) * 0.5)
     for key in ("time", "step", "position", "velocity"):
         assert np.array_equal(whole[key], resumed[key]), key
+
+
+def test_resume_extends_a_finished_run_with_run_until(tmp_path, capsys):
+    scene = small_gas_yaml(tmp_path, "whole.h5")
+    assert main(["run", str(scene), "--no-progress", "--set", "run.until=6",
+                 "--set", f"output.path={json.dumps(str(tmp_path / 'six.h5'))}"]) == 0
+    assert main(["run", str(scene), "--no-progress"]) == 0  # to t = 4, finished
+    summary = tmp_path / "extended.json"
+    capsys.readouterr()
+    assert main(["run", "--resume", str(tmp_path / "whole.h5"), "--set", "run.until=6",
+                 "--summary-json", str(summary), "--no-progress"]) == 0
+    assert capsys.readouterr().out.startswith("completed: t=6 ")
+    s = json.loads(summary.read_text())
+    assert s["status"] == "completed" and s["time"] == 6.0
+    six, extended = read_trajectory(tmp_path / "six.h5"), read_trajectory(tmp_path / "whole.h5")
+    for key in ("time", "step", "position", "velocity"):
+        assert np.array_equal(six[key], extended[key]), key
+    # the new end is the scene's now: resumed again, the run is already there
+    assert load_checkpoint(tmp_path / "whole.h5")["time"] == 6.0
+    assert main(["run", "--resume", str(tmp_path / "whole.h5"), "--no-progress"]) == 0
+    assert capsys.readouterr().out.startswith("completed: t=6 ")
+
+
+def test_resume_honours_run_max_events(tmp_path, capsys):
+    scene = small_gas_yaml(tmp_path, "whole.h5")
+    assert main(["run", str(scene), "--no-progress", "--set", "run.until=2"]) == 0
+    done = load_checkpoint(tmp_path / "whole.h5")["counters"]["events"]
+    summary = tmp_path / "more.json"
+    assert main(["run", "--resume", str(tmp_path / "whole.h5"), "--set", "run.until=null",
+                 "--set", f"run.max_events={done + 500}", "--summary-json", str(summary),
+                 "--no-progress"]) == 0
+    s = json.loads(summary.read_text())
+    assert s["status"] == "max_events" and s["events"] == done + 500
+
+
+@pytest.mark.parametrize("item", ["collisions.e=0.5", "dimension=3", "box.kind=walls",
+                                  "particles.radius=0.4", "engine=reference", "run.seed=2",
+                                  "output.every=0.1"])
+def test_resume_refuses_keys_that_cannot_change_naming_them(tmp_path, capsys, item):
+    scene = small_gas_yaml(tmp_path, "whole.h5")
+    assert main(["run", str(scene), "--no-progress", "--set", "run.until=1"]) == 0
+    capsys.readouterr()
+    assert main(["run", "--resume", str(tmp_path / "whole.h5"), "--set", item,
+                 "--no-progress"]) == 2
+    key = item.split("=")[0]
+    err = capsys.readouterr().err
+    assert f"run.until and run.max_events can change on resume; got {key}" in err, err
+    assert "Traceback" not in err
+
+
+def test_out_on_a_scene_without_output_implies_default_cadences(tmp_path, capsys):
+    scene = yaml.safe_load(small_gas_yaml(tmp_path, "unused.h5").read_text())
+    del scene["output"]
+    path = tmp_path / "plain.yaml"
+    path.write_text(yaml.safe_dump(scene))
+    out = tmp_path / "out.h5"
+    assert main(["run", str(path), "--out", str(out), "--no-progress"]) == 0
+    frames = read_trajectory(out)["time"]
+    np.testing.assert_allclose(frames, np.arange(101) * 0.04, rtol=1e-12)
+    assert load_checkpoint(out)["time"] == pytest.approx(4.0)
+    # without run.until there is no cadence to imply: refused, saying what to give
+    capsys.readouterr()
+    assert main(["run", str(path), "--out", str(out), "--set", "run.until=null",
+                 "--set", "run.max_events=100", "--no-progress"]) == 2
+    assert "output.every" in capsys.readouterr().err
 
 
 # --- a real trajectory: info, MDAnalysis, gsd ------------------------------------------------
