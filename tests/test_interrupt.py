@@ -8,6 +8,8 @@ import json
 import os
 import random
 import signal
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -206,3 +208,66 @@ def test_hsim_run_progress_bar_shows_the_live_clock(tmp_path, capsys):
     for flag in (["--no-progress"], []):  # off, and off by default when stderr is no terminal
         assert main(["run", str(scene), "--set", "run.until=10", *flag]) == 0
         assert capsys.readouterr().err == ""
+
+
+# --- acceptance: Ctrl-C three seconds into a long hsim run, then --resume ------------------
+
+CHILD = [sys.executable, "-c", "import sys; from hsim.cli import main; sys.exit(main())"]
+
+
+def test_sigint_three_seconds_into_hsim_run_then_resume_reproduces_the_run(tmp_path):
+    """A run of ~13 s (25 million collisions) gets SIGINT after 3 s: exit code 130, one line,
+    a readable trajectory whose last checkpoint is at the stop, a summary with status
+    ``interrupted``. ``hsim run --resume`` then finishes it with the trajectory and final state
+    of the uninterrupted run that stops at the same event (the stop's sync, like every
+    checkpoint's, is part of the history), bit for bit."""
+    out = {"every": 40.0, "checkpoint_every": 400.0}
+    scene = tmp_path / "gas.yaml"
+    scene.write_text(yaml.safe_dump({**GAS, "output": {"path": "gas.h5", **out}}))
+    hsim.Simulation(gas()).run(until=1.0)  # compiled and cached: the child starts at once
+    path, summary = tmp_path / "gas.h5", tmp_path / "stopped.json"
+    child = subprocess.Popen(CHILD + ["run", str(scene), "--summary-json", str(summary),
+                                      "--no-progress"], cwd=tmp_path, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.perf_counter() + 60
+        while not path.exists() and child.poll() is None and time.perf_counter() < deadline:
+            time.sleep(0.05)  # the first frame is written just before the run starts
+        time.sleep(3.0)
+        child.send_signal(signal.SIGINT)
+        stdout, stderr = child.communicate(timeout=120)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    assert child.returncode == 130, (stdout, stderr)
+    assert "Traceback" not in stderr
+    assert len(stdout.splitlines()) == 1 and stdout.startswith("interrupted: t=")
+    assert "stopped by SIGINT; continue with: hsim run --resume gas.h5" in stdout
+    s = json.loads(summary.read_text())
+    assert s["status"] == "interrupted" and 0 < s["time"] < GAS["run"]["until"]
+    frames = read_trajectory(path)  # readable, frames on the cadence only
+    assert len(frames["time"]) >= 2 and np.all(frames["time"] % 40.0 == 0.0)
+    assert load_checkpoint(path)["time"] == s["time"]
+
+    resumed = tmp_path / "resumed.json"
+    assert main(["run", "--resume", str(path), "--summary-json", str(resumed),
+                 "--no-progress"]) == 0
+    # the uninterrupted reference: the same run, ended at the same event count and continued
+    ref_path = tmp_path / "reference.h5"
+    ref = hsim.Simulation(gas(output={"path": str(ref_path), **out}))
+    ref.attach_output()
+    assert ref.run(until=GAS["run"]["until"], events=s["events"]) == "max_events"
+    assert ref.time == s["time"]
+    assert ref.run(until=GAS["run"]["until"]) == "completed"
+    ref.close()
+    whole, after = read_trajectory(ref_path), read_trajectory(path)
+    for key in ("time", "step", "position", "velocity"):
+        assert np.array_equal(whole[key], after[key]), key
+    a, b = load_checkpoint(path), load_checkpoint(ref_path)
+    assert a["time"] == b["time"] == GAS["run"]["until"]
+    for key in ("position", "velocity"):
+        assert a[key].tobytes() == b[key].tobytes(), key
+    assert a["counters"] == b["counters"]
+    r, final = json.loads(resumed.read_text()), ref.summary()
+    for key in ("status", "time", "events", "collisions", "energy_final"):
+        assert r[key] == final[key], key
