@@ -6,7 +6,10 @@ leaves the allocator as it is.
 """
 import argparse
 import json
+import signal
 import sys
+import time
+from pathlib import Path
 
 import numpy as np
 
@@ -20,6 +23,9 @@ def main(argv=None):
     fix_mmap_threshold()
     try:
         return args.func(args) or 0
+    except KeyboardInterrupt:  # before or after a run, which itself stops cleanly
+        print("hsim: interrupted", file=sys.stderr)
+        return 128 + signal.SIGINT
     except SceneError as err:
         print(f"hsim: invalid scene: {err}", file=sys.stderr)
         return 2
@@ -35,13 +41,16 @@ def _parser():
     r.add_argument("scene", nargs="?", help="scene YAML (omit with --resume)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scene key, e.g. --set collisions.e=0.1")
-    r.add_argument("--out", help="trajectory path (overrides output.path)")
+    r.add_argument("--out", help="trajectory path (overrides output.path; on a scene without "
+                   "output, frames every run.until/100, checkpoints every run.until/10)")
     r.add_argument("--summary-json", help="write the run summary as JSON here")
     r.add_argument("--resume", metavar="PATH", help="continue the run from this H5MD file's "
-                   "last checkpoint (same event history, bit for bit)")
+                   "last checkpoint, or a standalone checkpoint (same event history, bit for "
+                   "bit); only --set run.until=T and --set run.max_events=N may change")
     r.add_argument("--engine", choices=("fast", "reference"), help="override scene.engine")
     r.add_argument("--plot", metavar="PNG", help="plot the energy against time (matplotlib)")
-    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="a progress bar on standard error (default: when it is a terminal)")
     r.set_defaults(func=cmd_run)
     c = sub.add_parser("check", help="validate a scene and show what it turns on")
     c.add_argument("scene")
@@ -105,37 +114,37 @@ def cmd_sweep(args):
 
 
 def cmd_run(args):
-    """``hsim run``: build or resume the simulation, run it, print and save the summary."""
-    from .simulation import Simulation, SimulationError
-    if args.resume:
-        sim = Simulation.from_checkpoint(args.resume, engine=args.engine)
-        if sim.scene.output is not None:
-            sim.attach_output(args.resume, resume=True)
-    else:
-        if not args.scene:
-            raise ValueError("run: give a scene file, or --resume PATH")
-        overrides = list(args.set)
-        if args.out:
-            overrides.append(f"output.path={json.dumps(args.out)}")
-        sim = Simulation.from_yaml(args.scene, overrides, engine=args.engine)
-        if sim.scene.output is not None:
-            sim.attach_output()
+    """``hsim run``: build or resume the simulation, run it, print and save the summary.
+
+    SIGINT (Ctrl-C) and SIGTERM stop the run cleanly at its next chunk boundary
+    (:meth:`hsim.Simulation.run`): the trajectory gets a checkpoint there, or, for a scene
+    without an output section, a standalone checkpoint is written (:func:`_stop_checkpoint`);
+    the summary (status ``interrupted``) is printed as one line with where to continue from,
+    and written if asked, and the
+    exit code is 128 + the signal (130 for SIGINT, 143 for SIGTERM). ``hsim run --resume``
+    continues from that checkpoint."""
+    from .simulation import INTERRUPTED, SimulationError
+    sim = _resumed(args) if args.resume else _fresh(args)
     run = sim.scene.run
     events = None
     if run.max_events is not None:
-        events = max(0, run.max_events - sim.diagnostics()["events"])
-    bar = _progress(sim, run.until, disabled=args.no_progress)
+        events = max(0, run.max_events - sim.engine.counts()["events"])
+    bar = _progress(sim, run.until, run.max_events, args.progress)
     failure = None
     try:
-        sim.run(until=run.until, events=events, progress=bar.update if bar else None)
+        status = sim.run(until=run.until, events=events, progress=bar.update if bar else None,
+                         signals=(signal.SIGINT, signal.SIGTERM))
     except SimulationError as err:  # e.g. collapse.action: error; the summary is still written
-        failure = err
+        failure, status = err, None
     finally:
         if bar:
             bar.close()
         sim.close()
     summary = sim.summary()
-    print(format_summary(summary))
+    line = format_summary(summary)
+    if status == INTERRUPTED:
+        line += f"; {_stop_line(sim, args)}"
+    print(line)
     if args.summary_json:
         with open(args.summary_json, "w") as f:
             json.dump(_jsonable(summary), f, indent=2)
@@ -144,7 +153,93 @@ def cmd_run(args):
     if failure is not None:
         print(f"hsim: {failure}", file=sys.stderr)
         return 3
+    if status == INTERRUPTED:
+        by = sim.stopped_by
+        return 128 + (by if isinstance(by, int) else signal.SIGINT)
     return 0
+
+
+RESUMABLE = ("run.until", "run.max_events")  # the keys --set may change on --resume
+
+
+def _resumed(args):
+    """The simulation of ``hsim run --resume PATH [--set run.until=T] [--set
+    run.max_events=N]``: the run of the checkpoint, extended (or shortened) to the new end;
+    every other key is part of the history and is refused, naming it."""
+    from .io.checkpoint import load_checkpoint
+    from .scene import load_scene
+    from .simulation import Simulation
+    if args.scene:
+        raise ValueError(f"run: give a scene file or --resume PATH, not both (got "
+                         f"{args.scene} and --resume {args.resume})")
+    if args.out:
+        raise ValueError("--out: a resumed run continues the file it resumes; got "
+                         f"--out {args.out}")
+    for item in args.set:
+        key = item.split("=", 1)[0].strip()
+        if key not in RESUMABLE:
+            raise ValueError(f"--set {item}: {' and '.join(RESUMABLE)} can change on resume; "
+                             f"got {key}")
+    import yaml
+    ckpt = load_checkpoint(args.resume)
+    scene = load_scene(yaml.safe_load(ckpt["scene_yaml"]), args.set)
+    sim = Simulation(scene, engine=args.engine, _checkpoint=ckpt)
+    if sim.scene.output is not None:
+        sim.attach_output(args.resume, resume=True)
+    return sim
+
+
+def _fresh(args):
+    """The simulation of ``hsim run SCENE``, its trajectory opened. ``--out PATH`` on a scene
+    without an output section implies the default cadences: a frame every ``run.until / 100``
+    and a checkpoint every ``run.until / 10`` (``output.checkpoint_every``'s default)."""
+    from .scene import load_scene
+    from .simulation import Simulation
+    if not args.scene:
+        raise ValueError("run: give a scene file, or --resume PATH")
+    overrides = list(args.set)
+    if args.out:
+        overrides.append(f"output.path={json.dumps(args.out)}")
+        if not _has_output(args.scene, args.set):
+            until = load_scene(args.scene, args.set).run.until
+            if until is None:
+                raise ValueError("--out: the scene has no output section and no run.until "
+                                 "to set its frames by; give --set output.every=DT")
+            overrides.append(f"output.every={until / 100!r}")
+    sim = Simulation.from_yaml(args.scene, overrides, engine=args.engine)
+    if sim.scene.output is not None:
+        sim.attach_output()
+    return sim
+
+
+def _has_output(scene, overrides):
+    """Whether the scene file or an override gives an output section."""
+    import yaml
+    with open(scene) as f:
+        data = yaml.safe_load(f) or {}
+    return (isinstance(data, dict) and data.get("output") is not None
+            or any(o.split("=", 1)[0].strip().split(".")[0] == "output" for o in overrides))
+
+
+def _stop_line(sim, args):
+    """What an interrupted ``hsim run`` says (and where its checkpoint went)."""
+    by = sim.stopped_by
+    name = signal.Signals(by).name if isinstance(by, int) else "a stop request"
+    if sim.scene.output is not None:
+        path = args.resume or sim.scene.output.path
+    else:
+        path = _stop_checkpoint(args)
+        sim.save_checkpoint(path)
+    return f"stopped by {name}; continue with: hsim run --resume {path}"
+
+
+def _stop_checkpoint(args):
+    """Where an interrupted run of a scene without output keeps its state: the standalone
+    checkpoint it was resumed from (written afresh, atomically), else ``<scene>.stop.h5`` in
+    the working directory for a scene file ``<scene>.yaml``."""
+    if args.resume:
+        return args.resume
+    return f"{Path(args.scene).stem}.stop.h5"
 
 
 def format_summary(s):
@@ -164,51 +259,62 @@ def format_summary(s):
 
 
 class _Bar:
-    def __init__(self, total):
+    """The progress bar of ``hsim run`` on standard error: simulated time against ``until``
+    (or, without it, events against ``max_events``), events, collisions per second of wall time
+    and the time left, from the engine's live clock (``engine.live_time``: ``sim.time`` stays
+    at the last sync); redrawn at most every :attr:`EVERY_S`."""
+
+    EVERY_S = 0.2
+
+    def __init__(self, sim, until, max_events):
         from tqdm import tqdm
-        self.t = tqdm(total=total, unit="t", dynamic_ncols=True, leave=False)
+        self.by_time = until is not None
+        counts = sim.engine.counts()
+        self.start = (time.perf_counter(), counts["collisions"])
+        self.last = 0.0
+        if self.by_time:
+            total, initial, what = float(until), float(sim.time), "t={n:.6g}/{total:.6g}"
+        else:
+            total, initial, what = int(max_events), counts["events"], "{n}/{total} events"
+        self.bar = tqdm(total=total, initial=initial, file=sys.stderr, dynamic_ncols=True,
+                        leave=False, mininterval=0,
+                        bar_format="{l_bar}{bar}| " + what + " [{elapsed}<{remaining}{postfix}]")
 
     def update(self, sim):
-        self.t.n = min(sim.time if sim.time else 0.0, self.t.total or sim.time)
-        self.t.set_postfix(collisions=_collisions(sim), refresh=False)
-        self.t.refresh()
+        now = time.perf_counter()
+        if now - self.last < self.EVERY_S:
+            return
+        self.last = now
+        counts = sim.engine.counts()
+        done = sim.engine.live_time if self.by_time else counts["events"]
+        wall0, coll0 = self.start
+        rate = (counts["collisions"] - coll0) / max(now - wall0, 1e-9)
+        self.bar.set_postfix_str(f"events={counts['events']} {rate:.3g} coll/s", refresh=False)
+        self.bar.n = min(done, self.bar.total)  # the time left is from (n - initial) / elapsed
+        self.bar.refresh()
 
     def close(self):
-        self.t.close()
+        self.bar.close()
 
 
-def _collisions(sim):
-    """Collisions so far, cheaply."""
-    return sim.engine.counts()["collisions"]
-
-
-def _progress(sim, until, disabled):
-    if disabled or not sys.stderr.isatty():
+def _progress(sim, until, max_events, wanted):
+    """The bar of a run: ``wanted`` True or False, or None for "when stderr is a terminal"."""
+    if wanted is False or (wanted is None and not sys.stderr.isatty()):
         return None
-    return _Bar(until)
+    return _Bar(sim, until, max_events)
 
 
 def cmd_check(args):
     """``hsim check``: validate, then print the resolved scene and its active components."""
-    from .scene import active_components, build_particles, load_scene
+    from .scene import active_components, build_particles, load_scene, short_yaml
     scene = load_scene(args.scene, args.set)
     data = build_particles(scene)
-    print(scene.to_yaml().rstrip() if data.n <= 20 else _short_yaml(scene))
+    print(scene.to_yaml().rstrip() if data.n <= 20 else short_yaml(scene))
     print(f"# {data.n} particles, all checks passed")
     print("# components:")
     for name, what in active_components(scene).items():
         print(f"#   {name}: {what}")
     return 0
-
-
-def _short_yaml(scene):
-    d = scene.to_dict()
-    parts = d.get("particles", {})
-    for k in ("position", "velocity"):
-        if isinstance(parts.get(k), list):
-            parts[k] = f"<{len(parts[k])} rows>"
-    import yaml
-    return yaml.safe_dump(d, sort_keys=False, default_flow_style=None).rstrip()
 
 
 def cmd_info(args):

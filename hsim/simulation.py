@@ -17,7 +17,10 @@ Example::
     sim.run(until=5.0)
     print(sim.diagnostics()["collisions"])
 """
+import contextlib
 import math
+import signal
+import threading
 import time as _time
 
 import numpy as np
@@ -29,6 +32,8 @@ from .engine import protocol as P
 from .errors import SimulationError
 from .scene.resolve import BODY_MODELS, resolve
 from .scene import Scene, build_particles, load_scene
+
+INTERRUPTED = "interrupted"  # the status of a run stopped by request_stop() or a signal
 
 
 def engine_class(scene):
@@ -56,6 +61,9 @@ class Simulation:
     aggregates ``bodies``, ``n_bodies``, ``cluster_sizes``, ``cluster_size_distribution``,
     ``set_collisions``, ``set_gravity``, ``observe_every``.
     """
+
+    stopped_by = None  # what stopped the last run early: a signal number, "request", or None
+    _stop = None  # a stop requested of the run in progress (request_stop)
 
     def __init__(self, scene, *, engine=None, _checkpoint=None, **engine_options):
         scene = scene if isinstance(scene, Scene) else load_scene(scene)
@@ -130,35 +138,54 @@ class Simulation:
         return self.engine.summary(self.status, self.wall_s, self.cpu_s)
 
     # -- running -----------------------------------------------------------------------------
-    def run(self, until=None, events=None, progress=None):
+    def run(self, until=None, events=None, progress=None, *, signals=(signal.SIGINT,)):
         """Run to absolute time ``until`` and/or for ``events`` more collisions (for spheres
         collisions and wall events, for aggregates contacts).
 
         Frames and checkpoints of the scene's ``output`` are written on the way at their exact
-        times. ``progress`` is an optional callable ``progress(sim)`` called between chunks.
+        times. ``progress`` is an optional callable ``progress(sim)`` called between chunks,
+        at least about every 0.25 s of wall time (the driver cuts the engine's work at
+        simulated times chosen for that, which changes nothing of the history: ``_Pace``);
+        ``sim.engine.live_time`` is then the time of the latest event (``sim.time`` stays at
+        the last sync).
         Returns the final status: ``completed`` (reached ``until``), ``max_events``,
-        ``free_flight`` (no ``until``, and no event can ever happen again) or ``collapsed`` (an
+        ``free_flight`` (no ``until``, and no event can ever happen again), ``collapsed`` (an
         inelastic collapse was detected: :attr:`collapse_report` says where; under
-        ``collapse.action: error`` a :class:`~hsim.collapse.CollapseError` is raised). Other
-        failures raise :class:`~hsim.errors.SimulationError` (status ``stalled`` or
-        ``too_big``).
+        ``collapse.action: error`` a :class:`~hsim.collapse.CollapseError` is raised) or
+        ``interrupted``. Other failures raise :class:`~hsim.errors.SimulationError` (status
+        ``stalled`` or ``too_big``).
+
+        **Stopping.** :meth:`request_stop` (from a progress callback, another thread or a
+        signal handler) or one of ``signals`` (default Ctrl-C: SIGINT; its KeyboardInterrupt
+        becomes this clean stop; a handler is installed only in the main thread, only for the
+        run, and not over a signal that is ignored) stops the run at the next chunk boundary,
+        never inside the compiled loop: the run then ends after the next collision as a run by
+        event count ends there (synchronised at that collision), so that stopping it after
+        ``k`` events in all is the same as ``run(until, events=k)``, bit for bit. An attached
+        trajectory gets a checkpoint there (no frame: the frames stay those of the cadence),
+        and :attr:`stopped_by` says what stopped it. Like every checkpoint, that sync shapes
+        the bits of what follows: the run continued (or resumed from the file) is the one that
+        stopped at that event.
 
         One run, in order::
 
             engine.start()                         # open a gravity step left closed
             loop:
+                if a stop is requested: budget = one more collision (status interrupted)
                 t, due = schedule.next()           # end, observation, frame, checkpoint, kick
-                status = engine.advance(t, budget) # collisions before t, one chunk
-                if status is OUTCOME:              # e.g. spheres merge
-                    outcome.apply(engine, engine.outcome())
-                    if the budget is spent: return max_events
-                    continue
+                t_stop = pace.stop(t)              # t, or a cut before it (~0.25 s of wall)
+                status = engine.advance(t_stop, budget)  # collisions before t_stop, one chunk
                 if status is COLLAPSED: return collapsed (or raise)
+                if status is OUTCOME: outcome.apply(engine, engine.outcome())  # e.g. merge
                 progress(sim)
+                if status is OUTCOME:
+                    if the budget is spent: return max_events (or interrupted)
+                    continue
                 if status is CHUNK:
                     if the budget is spent: engine.stop_at_last_event(); return max_events
                     if engine.chunk_done(t) is FREE_FLIGHT: return free_flight
                     continue
+                if t_stop < t: continue            # a cut: nothing synchronised
                 if t is inf: engine.stop_at_last_event(); return free_flight
                 engine.sync(t, schedule.sync_mode(due))
                 for event in due: event.before()   # kick: closing half-kick
@@ -166,6 +193,7 @@ class Simulation:
                 for event in due: event.after()    # kick: open the next step, predict afresh
                 if end in due: return completed
             finally: engine.record()               # aggregates record their cluster sizes
+            if interrupted: write a checkpoint to the attached trajectory
         """
         if until is None and events is None:
             raise ValueError("run: give until=<time> and/or events=<count>")
@@ -175,8 +203,10 @@ class Simulation:
                              f"{self.time}")
         budget_end = math.inf if events is None else self.engine.budget_count() + int(events)
         wall0, cpu0 = _time.perf_counter(), _time.process_time()
+        self.stopped_by = None
         try:
-            status = self._drive(schedule.build(self, t_end), budget_end, progress)
+            with self._stop_on(signals):
+                status = self._drive(schedule.build(self, t_end), budget_end, progress)
         except SimulationError as err:
             self.status = getattr(err, "status", "collapsed" if isinstance(err, CollapseError)
                                   else self.status)
@@ -185,32 +215,71 @@ class Simulation:
             self.wall_s += _time.perf_counter() - wall0
             self.cpu_s += _time.process_time() - cpu0
             self.engine.record()
+            self.stopped_by, self._stop = self._stop, None
         self.status = status
+        if status == INTERRUPTED and self._writer is not None:
+            self._writer.write_checkpoint(self.checkpoint())
         return status
+
+    def request_stop(self, reason="request"):
+        """Ask the run in progress to stop at its next chunk boundary (:meth:`run`); safe to
+        call from a signal handler or another thread. A request made before :meth:`run` stops
+        that run at its first chunk boundary. ``reason`` ends up in :attr:`stopped_by`."""
+        if self._stop is None:
+            self._stop = reason
+
+    @contextlib.contextmanager
+    def _stop_on(self, signals):
+        """Turn ``signals`` into :meth:`request_stop` while the block runs (main thread only;
+        signals that are ignored, e.g. SIGINT of a background job, stay ignored)."""
+        old = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in signals:
+                if signal.getsignal(sig) is not signal.SIG_IGN:
+                    old[sig] = signal.signal(sig, lambda signum, frame: self.request_stop(signum))
+        try:
+            yield
+        finally:
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
 
     def _drive(self, queue, budget_end, progress):
         engine = self.engine
         engine.start()
+        pace = _Pace(engine.live_time)
+        budget, stopping = budget_end, False
         while True:
+            if self._stop is not None and not stopping:
+                # end as a run by event count does, one collision on: the same bits as
+                # run(events=k) with k the count it then stopped at
+                stopping = True
+                budget = min(budget_end, engine.budget_count() + 1)
             t_sys, due = queue.next(self)
-            status = engine.advance(t_sys, budget_end)
-            if status == P.OUTCOME:
-                outcomes.apply(engine, engine.outcome())
-                if engine.budget_count() >= budget_end:
-                    return P.MAX_EVENTS
-                continue
+            t_stop = pace.stop(t_sys)
+            wall0 = _time.perf_counter()
+            status = engine.advance(t_stop, budget)
             if status == P.COLLAPSED:
                 if engine.collapse.action == "error":
                     raise CollapseError(engine.collapse_report)
                 return P.COLLAPSED
+            if status == P.OUTCOME:
+                outcomes.apply(engine, engine.outcome())
+            pace.update(t_stop if status == P.REACHED else engine.live_time,
+                        _time.perf_counter() - wall0)
             if progress is not None:
                 progress(self)
+            if status == P.OUTCOME:
+                if engine.budget_count() >= budget:
+                    return self._budget_spent(budget_end)
+                continue
             if status == P.CHUNK:
-                if engine.budget_count() >= budget_end:
+                if engine.budget_count() >= budget:
                     engine.stop_at_last_event()
-                    return P.MAX_EVENTS
+                    return self._budget_spent(budget_end)
                 if engine.chunk_done(t_sys) == P.FREE_FLIGHT:
                     return P.FREE_FLIGHT
+                continue
+            if t_stop < t_sys:  # a cut of the pace (_Pace): nothing to synchronise, go on
                 continue
             if t_sys == math.inf:  # REACHED at t = inf: no event is left, ever
                 engine.stop_at_last_event()
@@ -226,6 +295,11 @@ class Simulation:
                 ev.after(self, due)
             if "end" in due:
                 return P.COMPLETED
+
+    def _budget_spent(self, budget_end):
+        """The status of a run whose budget is spent: ``max_events``, or ``interrupted`` when
+        the budget was the one event a stop request leaves."""
+        return P.MAX_EVENTS if self.engine.budget_count() >= budget_end else INTERRUPTED
 
     # -- output ------------------------------------------------------------------------------
     def attach_output(self, path=None, resume=False):
@@ -276,6 +350,47 @@ class Simulation:
         """Write a standalone checkpoint file (atomically: a crash never leaves a torn file)."""
         from .io.checkpoint import save_checkpoint
         save_checkpoint(path, self.checkpoint())
+
+
+class _Pace:
+    """Where the driver cuts the engine's work, so that it has control back (for ``progress``
+    and stop requests) about every :attr:`TARGET_S` of wall time, whatever a chunk of events
+    costs: the engine is told to stop :attr:`span` of simulated time past what is done
+    (:attr:`frontier`), the span set from the simulated time the last call covered per second
+    of wall time (and growing at most :attr:`GROWTH`-fold per call, from a first span of
+    :attr:`FIRST` of the way to the first system event).
+
+    A cut is a ``REACHED`` before the next system event: nobody is synchronised there and the
+    loop goes on from the very same state, so cuts never change the history
+    (``tests/test_interrupt.py`` runs regression scenes with cuts everywhere). Runs with no
+    finite stop (by event count alone) are not cut: there a whole chunk without events is how
+    free flight is found, and the chunks must stay where they are.
+    """
+
+    TARGET_S = 0.25  # wall time between two returns of the engine
+    GROWTH = 8.0
+
+    FIRST = 1e-6  # the first span, as a fraction of the way to the first system event
+
+    def __init__(self, t0):
+        self.frontier = t0  # everything before it is done
+        self.span = None
+
+    def stop(self, t_sys):
+        """The stop time of the next call: ``t_sys`` (the next system event), or a cut before."""
+        if t_sys == math.inf:
+            return t_sys
+        if self.span is None:
+            self.span = self.FIRST * (t_sys - self.frontier)
+        t = self.frontier + self.span
+        return t if self.frontier < t < t_sys else t_sys
+
+    def update(self, frontier, wall_s):
+        """After a call that took ``wall_s`` and did everything before ``frontier``."""
+        covered = frontier - self.frontier
+        self.frontier = frontier
+        if covered > 0 and wall_s > 0:
+            self.span = min(covered / wall_s * self.TARGET_S, self.GROWTH * covered)
 
 
 class _CheckpointParticles:
