@@ -39,6 +39,7 @@ SCENES = {
     "2d_walls_rough": (_gas(2, 200, 0.25, box="walls", box_extra={"e": 0.8},
                             collisions={"model": "rough", "e": 0.9, "beta": 0.5}), 4.0),
     "3d_periodic_elastic": (_gas(3, 500, 0.3, collisions={"model": "elastic"}), 3.0),
+    "3d_periodic_elastic_sorted": (_gas(3, 6000, 0.4, collisions={"model": "elastic"}), 0.5),
     "3d_walls_restitution": (_gas(3, 300, 0.2, box="walls", box_extra={"e": 0.9},
                                   collisions={"model": "restitution", "e": 0.8}), 3.0),
     "3d_periodic_rough": (_gas(3, 300, 0.25, collisions={"model": "rough", "e": 0.8, "e_t": 0.2}),

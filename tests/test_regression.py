@@ -1,7 +1,7 @@
 """Behaviour pinned bit for bit: the final states of a fixed set of scenes.
 
 ``tests/data/regression.json`` was recorded by ``python tests/regression_scenes.py`` with
-hsim 0.1.0. The scenes span 1D/2D/3D, open/periodic/walls, elastic, restitution, rough, merge,
+hsim 0.1.0. The scenes span 1D/2D/3D (one above the size from which the fast engine sorts its rows), open/periodic/walls, elastic, restitution, rough, merge,
 stick, aggregate_bounce, gravity (tree and direct), the TC rule and a detected collapse. A change
 of layout or driver changes none of these hashes; a change of physics or round-off does, and then
 the file is recorded again and the reason given in CHANGELOG.md.
