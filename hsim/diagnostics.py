@@ -32,9 +32,9 @@ def max_overlap_pairs(p, rad, L, dim, bc, nl, nn):
     return worst
 
 
-def kinetic_energy(system):
-    """``Σ m v²/2`` (translational)."""
-    e = np.square(system.vel)  # m (v²) in place: the bits of m * v**2, one temporary fewer
+def kinetic_energy(system, vel=None):
+    """``Σ m v²/2`` (translational), of ``vel`` if given (default ``system.vel``)."""
+    e = np.square(system.vel if vel is None else vel)  # m (v²) in place: the bits of m * v**2, one temporary fewer
     e *= system.mass[:, None]
     return float(0.5 * np.sum(e))
 
@@ -66,22 +66,23 @@ def spin_angular_momentum(system, inertia):
     return float(l_spin[2]) if system.dim == 2 else l_spin
 
 
-def momentum(system):
-    """Total linear momentum ``Σ m v`` (length ``d``)."""
-    return (system.mass[:, None] * system.vel).sum(axis=0)
+def momentum(system, vel=None):
+    """Total linear momentum ``Σ m v`` (length ``d``), of ``vel`` if given."""
+    return (system.mass[:, None] * (system.vel if vel is None else vel)).sum(axis=0)
 
 
-def angular_momentum(system, p, inertia=None):
-    """Angular momentum ``Σ m x × v`` about the origin at positions ``p``, plus the spin part
-    ``Σ I ω`` when ``inertia`` is given (:func:`spin_angular_momentum`).
+def angular_momentum(system, p, inertia=None, vel=None):
+    """Angular momentum ``Σ m x × v`` about the origin at positions ``p`` (velocities ``vel``,
+    default ``system.vel``), plus the spin part ``Σ I ω`` when ``inertia`` is given
+    (:func:`spin_angular_momentum`).
 
     ``0`` in 1D, the ``z`` component in 2D, a 3-vector in 3D.
     """
     if inertia is not None:
-        return angular_momentum(system, p) + spin_angular_momentum(system, inertia)
+        return angular_momentum(system, p, vel=vel) + spin_angular_momentum(system, inertia)
     if system.dim == 1:
         return 0.0
-    l_orb = _orbital(p, system.vel, system.mass)
+    l_orb = _orbital(p, system.vel if vel is None else vel, system.mass)
     return float(l_orb[2]) if system.dim == 2 else l_orb
 
 
@@ -100,18 +101,29 @@ def _orbital(p, vel, mass):
     return out
 
 
-def snapshot(system, engine, t_rel):
+def rotational_temperature(system, inertia):
+    """``T_rot = Σ I |ω|² / (N f)``, per rotational degree of freedom (``f = 3`` in 3D, 1 in
+    2D; ``docs/theory.md`` §5); ``None`` without spin."""
+    if inertia is None or system.spin.shape[0] == 0 or system.dim == 1:
+        return None
+    dof = 3 if system.dim == 3 else 1
+    return 2.0 * rotational_energy(system, inertia) / (system.n * dof) if system.n else 0.0
+
+
+def snapshot(system, engine, t_rel, p=None, vel=None):
     """The diagnostics dictionary at origin-relative time ``t_rel`` (``I`` from the engine's
-    resolver when the system spins)."""
-    p = system.positions_at(t_rel)
+    resolver when the system spins); ``p`` and ``vel`` are the positions and velocities there
+    when the caller has them (default: the positions at ``t_rel``, ``system.vel``)."""
+    p = system.positions_at(t_rel) if p is None else p
     inertia = moments_of_inertia(system, getattr(engine, "resolver", None))
-    kinetic, rotational = kinetic_energy(system), rotational_energy(system, inertia)
+    kinetic, rotational = kinetic_energy(system, vel), rotational_energy(system, inertia)
     d = {
         "kinetic_energy": kinetic,
         "rotational_energy": rotational,
         "total_energy": kinetic + rotational,
-        "momentum": momentum(system),
-        "angular_momentum": angular_momentum(system, p, inertia),
+        "T_rot": rotational_temperature(system, inertia),
+        "momentum": momentum(system, vel),
+        "angular_momentum": angular_momentum(system, p, inertia, vel),
         "max_overlap": engine.max_overlap(p),
     }
     d.update({k: int(v) for k, v in zip(COUNTER_NAMES, system.counters)})

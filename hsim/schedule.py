@@ -13,11 +13,14 @@ Rules that decide the bits of a run, kept here in one place:
   (end, observation, frame, checkpoint, kick), with the kick's closing half-kick before all of
   them and its opening half-kick after all of them;
 - checkpoints fall on frames (every ``round(checkpoint_every/every)``-th frame);
+- a frame needs no sync (its :attr:`~SystemEvent.sync` is ``None``): the engine computes it from
+  the particles' states in a copy (``engine.frame_data(t)``), so that writing frames never
+  changes a trajectory, whatever their cadence;
 - a kick within ``1e-9`` of its step of another event's time is moved onto it
-  (:attr:`SystemEvent.snaps`), so that a frame is never written a hair before a kick;
-- the sync (:func:`sync_mode`): a kick alone only re-bases (cells and lists stay valid), a kick
-  with others takes the full sync and re-predicts after the kick, the end alone takes the light
-  sync, anything else the full sync.
+  (:attr:`SystemEvent.snaps`), unless that event needs no sync (a frame);
+- the sync (:func:`sync_mode`) of the events that need one: a kick alone only re-bases (cells and
+  lists stay valid), a kick with others takes the full sync and re-predicts after the kick, the
+  end alone takes the light sync, anything else the full sync; frames alone take none.
 """
 from .engine.protocol import FULL, HOLD, KICK, LIGHT
 
@@ -29,7 +32,8 @@ class SystemEvent:
     :meth:`next_time` and the actions they need."""
 
     name = "event"
-    sync = FULL  # the sync this event needs when it happens alone
+    sync = FULL  # the sync this event needs when it happens alone (None: none at all)
+    time = None  # the time it is due at, set by the schedule when it is
     snaps = False  # whether it moves onto another event a hair away (gravity kicks)
 
     def next_time(self, sim):
@@ -81,16 +85,18 @@ class Observation(SystemEvent):
 
 
 class Frame(SystemEvent):
-    """A trajectory frame every ``output.every``."""
+    """A trajectory frame every ``output.every`` (on the grid ``k · every``; ``sim.frame_grid``
+    is the last ``k`` passed). It needs no sync: the frame is computed in a copy."""
 
     name = "frame"
+    sync = None
 
     def next_time(self, sim):
-        return (sim.frame + 1) * sim.scene.output.every
+        return (sim.frame_grid + 1) * sim.scene.output.every
 
     def fire(self, sim, due):
-        sim.frame += 1
-        sim._write_frame()
+        sim.frame_grid += 1
+        sim._write_frame(self.time)
 
 
 class Checkpoint(SystemEvent):
@@ -101,12 +107,12 @@ class Checkpoint(SystemEvent):
     def next_time(self, sim):
         out = sim.scene.output
         k = max(1, round(out.checkpoint_every / out.every))
-        return (sim.frame // k + 1) * k * out.every
+        return (sim.frame_grid // k + 1) * k * out.every
 
     def fire(self, sim, due):
         if "frame" not in due:
-            sim._write_frame()
-        sim._writer.write_checkpoint(sim.checkpoint())
+            sim._write_frame(self.time)
+        sim._write_checkpoint()
 
 
 class Kick(SystemEvent):
@@ -151,18 +157,24 @@ class Schedule:
             if ev.snaps:
                 t = ev.next_time(sim)
                 tol = ev.tolerance(sim)
-                for v in list(times.values()):
-                    if abs(t - v) <= tol:
+                for name, v in list(times.items()):
+                    if self._by_name[name].sync is not None and abs(t - v) <= tol:
                         t = v
                         ev.snap(sim, v)
                 times[ev.name] = t
         t = min(times.values())
-        return t, {ev.name: ev for ev in self.events if times[ev.name] == t}
+        due = {ev.name: ev for ev in self.events if times[ev.name] == t}
+        for ev in due.values():
+            ev.time = t
+        return t, due
 
 
 def sync_mode(due):
-    """The sync for the events ``due`` (a dict name → event): see the module docstring."""
-    modes = {ev.sync for ev in due.values()}
+    """The sync for the events ``due`` (a dict name → event), ``None`` when none of them needs
+    one (frames alone): see the module docstring."""
+    modes = {ev.sync for ev in due.values()} - {None}
+    if not modes:
+        return None
     if modes == {KICK}:
         return KICK
     if KICK in modes:

@@ -69,15 +69,22 @@ class Simulation:
         else:
             scene = resolve(scene, _CheckpointParticles(ckpt))
         self.engine = cls(scene, particles, ckpt, loop=engine, **engine_options)
-        self.frame = 0
+        self._engine_options = dict(engine_options, engine=engine)
+        self.frame = 0  # frames written (the H5MD step of the last one)
+        self.frame_grid = 0  # the last k of the frame grid k · output.every passed
         self.status = "ready"
         self.wall_s = 0.0
         self.cpu_s = 0.0
+        self.compile_s = 0.0
         self._writer = None
+        self._frame_t = self._checkpoint_t = None  # times of the last frame and checkpoint
         if ckpt is not None:
             acc = ckpt["accumulators"]
             self.wall_s, self.cpu_s = acc["wall_s"], acc["cpu_s"]
+            self.compile_s = acc.get("compile_s", 0.0)
             self.frame = int(ckpt["step"])
+            self.frame_grid = int(acc.get("frame_grid", self.frame))
+            self._frame_t = self._checkpoint_t = float(ckpt["time"])  # its frame is written
 
     def __getattr__(self, name):
         """The engine's own names (class docstring)."""
@@ -126,8 +133,32 @@ class Simulation:
         return self.engine.diagnostics(overlap=overlap)
 
     def summary(self):
-        """The run summary (the names later tools rely on; never rename them)."""
-        return self.engine.summary(self.status, self.wall_s, self.cpu_s)
+        """The run summary (the names later tools rely on; never rename them).
+
+        ``compile_s`` is the time spent compiling (or loading from numba's cache) the kernels
+        of this scene kind, in :meth:`compile` and in runs; ``collisions_per_s`` counts the
+        run alone, over ``cpu_s − compile_s``."""
+        d = self.engine.summary(self.status, self.wall_s, self.cpu_s)
+        run_s = self.cpu_s - self.compile_s
+        d["compile_s"] = self.compile_s
+        d["collisions_per_s"] = d["collisions"] / run_s if run_s > 0 else 0.0
+        return d
+
+    def compile(self):
+        """Compile the kernels this scene kind needs (the first use of a kind compiles them, or
+        loads them from numba's cache), before :meth:`run`; returns the seconds it took.
+
+        A copy of the simulation runs a few events from a checkpoint of this one (which is left
+        as it was); the time goes to ``compile_s`` (:meth:`summary`), not to the run's rate.
+        """
+        if self.engine.time != self.time or self._writer is not None:
+            raise ValueError("compile: call it before the first run (and before attach_output)")
+        clock = _CompileClock()
+        with clock:
+            _warm_up(Simulation(self.scene, _checkpoint=self.checkpoint(),
+                                **self._engine_options))
+        self.compile_s += clock.seconds
+        return clock.seconds
 
     # -- running -----------------------------------------------------------------------------
     def run(self, until=None, events=None, progress=None):
@@ -175,8 +206,10 @@ class Simulation:
                              f"{self.time}")
         budget_end = math.inf if events is None else self.engine.budget_count() + int(events)
         wall0, cpu0 = _time.perf_counter(), _time.process_time()
+        clock = _CompileClock()
         try:
-            status = self._drive(schedule.build(self, t_end), budget_end, progress)
+            with clock:
+                status = self._drive(schedule.build(self, t_end), budget_end, progress)
         except SimulationError as err:
             self.status = getattr(err, "status", "collapsed" if isinstance(err, CollapseError)
                                   else self.status)
@@ -184,8 +217,10 @@ class Simulation:
         finally:
             self.wall_s += _time.perf_counter() - wall0
             self.cpu_s += _time.process_time() - cpu0
+            self.compile_s += clock.seconds
             self.engine.record()
         self.status = status
+        self._write_end()
         return status
 
     def _drive(self, queue, budget_end, progress):
@@ -215,9 +250,11 @@ class Simulation:
             if t_sys == math.inf:  # REACHED at t = inf: no event is left, ever
                 engine.stop_at_last_event()
                 return P.FREE_FLIGHT
-            # frames and checkpoints take the full sync: fresh anchors spare refreshes for a
-            # while; the end of a run alone takes the light one (hsim.schedule.sync_mode)
-            engine.sync(t_sys, schedule.sync_mode(due))
+            # checkpoints take the full sync: fresh anchors spare refreshes for a while; the end
+            # of a run alone takes the light one; frames none (hsim.schedule.sync_mode)
+            mode = schedule.sync_mode(due)
+            if mode is not None:
+                engine.sync(t_sys, mode)
             for ev in due.values():
                 ev.before(self, due)
             for ev in due.values():
@@ -249,8 +286,8 @@ class Simulation:
                                   **self.engine.output_layout())
         self.engine.writing = True
         if not resume:
-            self._write_frame()
-            self._writer.write_checkpoint(self.checkpoint())
+            self._write_frame(self.time, step=self.frame)
+            self._write_checkpoint()
 
     def close(self):
         """Flush and close the trajectory file, if any."""
@@ -259,23 +296,81 @@ class Simulation:
             self._writer = None
             self.engine.writing = False
 
-    def _write_frame(self):
-        pos, vel, obs, per_frame = self.engine.frame_data()
-        self._writer.write_frame(self.frame, self.time, pos, vel, obs, per_frame)
+    def _write_frame(self, t, step=None):
+        """Write the frame at absolute time ``t`` as ``step`` (default: the next one); the engine
+        need not be synchronised there (``engine.frame_data(t)`` computes it in a copy)."""
+        self.frame = self.frame + 1 if step is None else step
+        pos, vel, obs, per_frame = self.engine.frame_data(t)
+        self._writer.write_frame(self.frame, t, pos, vel, obs, per_frame)
+        self._frame_t = t
+
+    def _write_checkpoint(self):
+        self._writer.write_checkpoint(self.checkpoint())
+        self._checkpoint_t = self.time
+
+    def _write_end(self):
+        """The end of a run is always stored: its frame and its checkpoint, unless the schedule
+        wrote them at this time already. The frame grid then skips a point a rounding away."""
+        if self._writer is None:
+            return
+        t = self.time
+        if self._frame_t != t:
+            self._write_frame(t)
+        if self._checkpoint_t != t:
+            self._write_checkpoint()
+        every = self.scene.output.every
+        while (self.frame_grid + 1) * every <= t + 1e-9 * every:
+            self.frame_grid += 1
 
     def checkpoint(self):
         """The full state as a checkpoint dictionary (:mod:`hsim.io.checkpoint`), taken after a
         sync, so that :meth:`from_checkpoint` continues bit for bit."""
         ckpt = self.engine.checkpoint()
         ckpt["step"] = int(self.frame)
-        ckpt["accumulators"]["wall_s"] = float(self.wall_s)
-        ckpt["accumulators"]["cpu_s"] = float(self.cpu_s)
+        acc = ckpt["accumulators"]
+        acc["wall_s"] = float(self.wall_s)
+        acc["cpu_s"] = float(self.cpu_s)
+        acc["compile_s"] = float(self.compile_s)
+        acc["frame_grid"] = float(self.frame_grid)
         return ckpt
 
     def save_checkpoint(self, path):
         """Write a standalone checkpoint file (atomically: a crash never leaves a torn file)."""
         from .io.checkpoint import save_checkpoint
         save_checkpoint(path, self.checkpoint())
+
+
+_WARM_UP_EVENTS = 20  # events the copy of :meth:`Simulation.compile` runs
+
+
+def _warm_up(sim):
+    """Run ``sim`` (a copy) for a few events and, with gravity, past its first kick."""
+    until = math.inf
+    if sim.engine.gravity is not None:
+        sim.engine.start()  # opens the first step: its kick is then known
+        g = sim.engine.gravity
+        until = g.next_kick + 0.5 * g.step
+    sim.run(until=until, events=_WARM_UP_EVENTS)
+
+
+class _CompileClock:
+    """Seconds spent in numba's compiler lock (compiling, or loading a kernel from the cache)
+    while the ``with`` block runs."""
+
+    def __enter__(self):
+        from numba.core import event
+        self._listener = event.TimingListener()
+        event.register("numba:compiler_lock", self._listener)
+        return self
+
+    def __exit__(self, *exc):
+        from numba.core import event
+        event.unregister("numba:compiler_lock", self._listener)
+        return False
+
+    @property
+    def seconds(self):
+        return self._listener.duration if self._listener.done else 0.0
 
 
 class _CheckpointParticles:

@@ -364,25 +364,30 @@ def test_a_run_with_nothing_left_to_happen_ends_in_free_flight(box):
 
 def test_the_schedule_orders_coincident_events_snaps_kicks_and_picks_the_sync():
     """System events (hsim.schedule): checkpoints on frames, a kick a hair (< 1e-9 of its step)
-    from a frame moved onto it, coincident events in queue order, and the sync they take."""
+    from a checkpoint moved onto it (but not onto a frame alone, which takes no sync),
+    coincident events in queue order, and the sync they take."""
     from types import SimpleNamespace as NS
 
     from hsim import schedule
     from hsim.engine import protocol as P
     gravity = NS(next_kick=2.0 + 1e-12, step=0.5)
-    sim = NS(time=1.0, frame=1, _writer=object(),
+    sim = NS(time=1.0, frame=1, frame_grid=1, _writer=object(),
              scene=NS(output=NS(every=1.0, checkpoint_every=2.0)),
              engine=NS(observe_every=None, gravity=gravity))
     queue = schedule.build(sim, 10.0)
     assert [ev.name for ev in queue.events] == ["end", "frame", "checkpoint", "kick"]
     t, due = queue.next(sim)
     assert t == 2.0 and list(due) == ["frame", "checkpoint", "kick"]
-    assert gravity.next_kick == 2.0  # snapped onto the frame
+    assert gravity.next_kick == 2.0  # snapped onto the checkpoint
     assert schedule.sync_mode(due) == P.HOLD
     assert schedule.sync_mode({"kick": due["kick"]}) == P.KICK
     assert schedule.sync_mode({"end": queue.events[0]}) == P.LIGHT
-    assert schedule.sync_mode({"frame": due["frame"]}) == P.FULL
-    sim.frame = 2
+    assert schedule.sync_mode({"frame": due["frame"]}) is None  # computed in a copy
+    assert schedule.sync_mode({"frame": due["frame"], "kick": due["kick"]}) == P.KICK
+    sim.frame = sim.frame_grid = 2
+    gravity.next_kick = 3.0 + 1e-12  # a hair after a frame alone: not moved
+    t, due = queue.next(sim)
+    assert t == 3.0 and list(due) == ["frame"] and gravity.next_kick == 3.0 + 1e-12
     gravity.next_kick = 2.7
     t, due = queue.next(sim)
     assert t == 2.7 and list(due) == ["kick"]

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from .. import diagnostics as diag
-from ..boundary import OPEN, PERIODIC
+from ..boundary import OPEN, PERIODIC, WALLS
 from ..collapse import CollapseRule
 from ..errors import SimulationError
 from ..leapfrog import Leapfrog
@@ -39,6 +39,7 @@ LOOPS = {"fast": FastEngine, "reference": ReferenceEngine}
 CHUNK = 1_000_000  # most events per call of the loop between progress updates (no sync, no effect)
 STALL = 1e-12  # a chunk of events spanning less than this many diameter-crossing times stalls
 OBSERVABLES = ("kinetic_energy", "momentum", "collisions", "energy_dissipated")
+SPIN_OBSERVABLES = ("rotational_energy", "T_rot")
 
 
 class SphereEngine:
@@ -81,8 +82,19 @@ class SphereEngine:
             if self.gravity is not None:
                 self.energy_initial += self.gravity.potential_energy(self._positions())
             self.momentum_initial = diag.momentum(self.system)
+            self.momentum_scale = self._momentum_scale()
         else:
             self.restore(ckpt)
+
+    def _momentum_scale(self):
+        """The scale momentum drift is measured against, fixed at the start of a run:
+        ``√(2 M (K + |W|))``, the total mass times the r.m.s. speed of the kinetic energy plus
+        the virial speed of the potential (``W`` with gravity, else 0), so that a cold cloud has
+        one too (``1`` for a system at rest without gravity)."""
+        s = self.system
+        k = diag.kinetic_energy(s)
+        w = abs(self.gravity.potential_energy(self._positions())) if self.gravity else 0.0
+        return math.sqrt(2.0 * float(np.sum(s.mass)) * (k + w)) or 1.0
 
     def __getattr__(self, name):
         """Attributes of the event loop (``origin``, ``nn``, ``rebuild`` ...), for inspection."""
@@ -117,7 +129,8 @@ class SphereEngine:
             p = particles
             pos, vel, rad, mass, box = p.position, p.velocity, p.radius, p.mass, p.box_size
             if self.resolver.needs_spin:
-                spin = np.zeros((len(pos), 3))
+                spin = (np.zeros((len(pos), 3)) if p.spin is None
+                        else np.array(p.spin, dtype=np.float64))
         else:
             pos, vel, rad, mass = (ckpt[k] for k in ("position", "velocity", "radius", "mass"))
             box = None if sc.box.kind == "open" else np.asarray(sc.box.size, float)
@@ -173,6 +186,10 @@ class SphereEngine:
         self.momentum_initial = np.array([acc[f"momentum_initial_{k}"] for k in range(s.dim)])
         self.time = float(ckpt["time"])
         self.loop.origin = self.time
+        # files of an older hsim have no momentum scale: it is taken from their state (at the
+        # checkpoint's time rather than at the start of the run)
+        self.momentum_scale = (acc["momentum_reference"] if "momentum_reference" in acc
+                               else self._momentum_scale())
         self.loop.sorted_at = int(acc.get("sorted_at", s.counters[COLLISIONS]))
         if self.gravity is not None:
             self.gravity.restore(acc)
@@ -188,12 +205,17 @@ class SphereEngine:
         """Read-only arrays of the current particle state (positions at :attr:`time`), by id.
 
         ``id`` is each particle's index in the initial state: row ``k`` is particle ``k`` unless
-        spheres merged, and then the rows are the particles left, in increasing id.
+        spheres merged, and then the rows are the particles left, in increasing id. With spin
+        (rough and merging spheres) ``spin`` is each one's angular velocity ``(N, 3)`` (2D:
+        ``(0, 0, ω_z)``). With gravity, ``velocity`` is the drift velocity of the open step
+        (:meth:`synchronised` closes its half-kick).
         """
         s = self.system
         arrays = {"position": s.positions_at(self.time - self.loop.origin),
                   "velocity": s.vel, "radius": s.rad, "mass": s.mass, "collisions": s.ncoll,
                   "id": s.ids}
+        if s.spin.shape[0]:
+            arrays["spin"] = s.spin
         if not s.identity_order:
             by_id = np.argsort(s.ids, kind="stable")
             arrays = {k: v[by_id] for k, v in arrays.items()}
@@ -213,21 +235,39 @@ class SphereEngine:
         """What ``run(events=n)`` counts: collisions and wall events."""
         return self.system.counters[EVENTS]
 
-    def diagnostics(self, overlap=True):
-        """Energy, momenta, counters, dissipated energy and the largest overlap, now.
+    def synchronised(self, t=None):
+        """``(position, velocity)`` at absolute time ``t`` (default :attr:`time`), in copies:
+        the particles need not be synchronised there. With gravity the velocities are those of
+        a synchronised point of the kick–drift–kick step: inside a step opened at ``t₀`` with
+        ``v(t₀) + a h/2``, ``v(t) = v + a(x(t)) (t − t₀ − h/2)``, which at the step's end is its
+        closing half-kick exactly (``docs/theory.md`` §7); closed steps need nothing."""
+        t = self.time if t is None else t
+        s = self.system
+        pos = np.ascontiguousarray(s.positions_at(t - self.loop.origin))
+        g = self.gravity
+        if g is None or not g.open:
+            return pos, s.vel
+        acc = g.accelerations(pos)
+        return pos, s.vel + acc * (0.5 * g.step - (g.next_kick - t))
+
+    def diagnostics(self, overlap=True, t=None):
+        """Energy, momenta, counters, dissipated energy and the largest overlap, at absolute time
+        ``t`` (default :attr:`time`), from the synchronised velocities (:meth:`synchronised`).
 
         ``max_overlap`` is the largest ``1 − r/(R_i + R_j)`` over all pairs (0 if none overlap;
         always computed: the listed pairs are cheap).
         """
-        d = diag.snapshot(self.system, self.loop, self.time - self.loop.origin)
-        d["time"] = self.time
+        t = self.time if t is None else t
+        pos, vel = self.synchronised(t)
+        d = diag.snapshot(self.system, self.loop, t - self.loop.origin, pos, vel)
+        d["time"] = t
         if self.gravity is not None:
-            d["potential_energy"] = self.gravity.potential_energy(self._positions())
+            d["potential_energy"] = self.gravity.potential_energy(pos)
             d["total_energy"] = d.get("total_energy", d["kinetic_energy"]) + d["potential_energy"]
-        d.update(self.observables())
+        d.update(self.observables(t, vel))
         return d
 
-    def observables(self):
+    def observables(self, t=None, vel=None):
         """Thermodynamic observables of the run so far (``docs/theory.md`` §4).
 
         - ``temperature``: ``Σ m v²/(N d)`` now, per translational degree of freedom;
@@ -239,8 +279,10 @@ class SphereEngine:
         - ``compressibility``: ``Z = PV/(N T)`` (``None`` when ``P`` is).
         """
         s = self.system
-        n, t = s.n, self.time
-        temp = float(np.sum(s.mass[:, None] * s.vel ** 2) / (n * s.dim)) if n else 0.0
+        n = s.n
+        t = self.time if t is None else t
+        vel = s.vel if vel is None else vel
+        temp = float(np.sum(s.mass[:, None] * vel ** 2) / (n * s.dim)) if n else 0.0
         rate = 2.0 * float(s.counters[COLLISIONS]) / (n * t) if n and t > 0 else 0.0
         pressure = z = None
         if s.bc != OPEN and n and t > 0:
@@ -251,12 +293,20 @@ class SphereEngine:
                 "compressibility": z}
 
     def summary(self, status, wall_s, cpu_s):
-        """The run summary (the names later tools rely on; never rename them)."""
+        """The run summary (the names later tools rely on; never rename them).
+
+        Energies are taken at a synchronised point of the gravity step (:meth:`diagnostics`).
+        ``momentum_drift`` is ``max_k |P_k − P_0,k|`` over the scale fixed at the start
+        (:meth:`_momentum_scale`); ``None`` between walls, which do not conserve momentum
+        (``momentum_conserved`` says which)."""
         d = self.diagnostics()
         e_final = d["total_energy"]  # translational + rotational
         e0 = self.energy_initial
-        scale = float(np.sum(self.system.mass * np.linalg.norm(self.system.vel, axis=1))) or 1.0
-        drift = float(np.max(np.abs(d["momentum"] - self.momentum_initial), initial=0.0)) / scale
+        conserved = self.system.bc != WALLS  # walls take momentum
+        drift = None
+        if conserved:
+            drift = float(np.max(np.abs(d["momentum"] - self.momentum_initial),
+                                 initial=0.0)) / self.momentum_scale
         coll = int(self.system.counters[COLLISIONS])
         return {
             "status": status, "time": self.time, "events": d["events"],
@@ -269,7 +319,8 @@ class SphereEngine:
             "energy_error": (e_final + d["energy_dissipated"] + d["energy_merged"] - e0)
             / abs(e0) if e0 else 0.0,
             "potential_energy": d.get("potential_energy"),
-            "momentum_drift": drift, "max_overlap": d["max_overlap"],
+            "momentum_drift": drift, "momentum_conserved": conserved,
+            "max_overlap": d["max_overlap"],
             "n_particles": self.system.n, "engine": self.name,
             "wall_events": d["wall_events"], "refreshes": d["refreshes"],
             "merges": d["merges"],
@@ -467,7 +518,17 @@ class SphereEngine:
                     mass=rows(s.mass), radius=rows(s.rad), ids=rows(self.ids, -1),
                     observables={k: (s.dim,) if k == "momentum" else ()
                                  for k in self._observables()},
-                    per_frame={"id": (), "mass": (), "radius": ()} if self.merges else None)
+                    per_frame=self._per_frame_layout())
+
+    def _per_frame_layout(self):
+        """Per-particle arrays of every frame: ``spin`` (3 components) for spinning spheres,
+        and ``id``, ``mass``, ``radius`` for merging ones; ``None`` for neither."""
+        layout = {}
+        if self.system.spin.shape[0]:
+            layout["spin"] = (3,)
+        if self.merges:
+            layout.update({"id": (), "mass": (), "radius": ()})
+        return layout or None
 
     def resume_output(self, path):
         """Continue the trajectory at ``path``: write checkpoints as its others are (a file of
@@ -480,18 +541,27 @@ class SphereEngine:
     def _observables(self):
         """The observables written with every frame (the energy terms the scene has)."""
         extra = ("potential_energy", "total_energy") if self.gravity is not None else ()
-        return OBSERVABLES + extra
+        spin = SPIN_OBSERVABLES if self.system.spin.shape[0] and self.system.dim > 1 else ()
+        return OBSERVABLES + spin + extra
 
-    def frame_data(self):
-        """``(position, velocity, observables, per_frame)`` of a frame now, one row per id."""
-        d = self.diagnostics()
+    def frame_data(self, t=None):
+        """``(position, velocity, observables, per_frame)`` of a frame at absolute time ``t``
+        (default :attr:`time`), one row per id. The particles need not be synchronised at ``t``:
+        everything is computed in copies (:meth:`synchronised`), nothing is written back, so a
+        frame never changes the trajectory."""
+        t = self.time if t is None else t
+        pos, vel = self.synchronised(t)
+        d = self.diagnostics(t=t)
         obs = {k: d[k] for k in self._observables()}
         s = self.system
         rows = self._rows  # system rows to one row per id
-        per_frame = None
+        per_frame = {}
+        if s.spin.shape[0]:
+            per_frame["spin"] = rows(s.spin)
         if self.merges:
-            per_frame = {"id": rows(self.ids, -1), "mass": rows(s.mass), "radius": rows(s.rad)}
-        return (rows(s.positions_at(self.time - self.loop.origin)), rows(s.vel), obs, per_frame)
+            per_frame.update({"id": rows(self.ids, -1), "mass": rows(s.mass),
+                              "radius": rows(s.rad)})
+        return rows(pos), rows(vel), obs, per_frame or None
 
     def _rows(self, a, fill=np.nan):
         """Per-particle ``a`` (by row) in one row per original particle, row ``k`` for id ``k``
@@ -518,6 +588,7 @@ class SphereEngine:
         acc = {name: float(s.accum[k]) for k, name in enumerate(ACCUM_NAMES)}
         acc["energy_initial"] = float(self.energy_initial)
         acc.update({f"momentum_initial_{k}": float(v) for k, v in enumerate(self.momentum_initial)})
+        acc["momentum_reference"] = float(self.momentum_scale)
         if self._keeps_order:
             acc["sorted_at"] = float(self.loop.sorted_at)
         if self.gravity is not None:
