@@ -37,7 +37,7 @@ Example::
     print(sim.summary()["largest_cluster"], sim.engine.cluster_size_distribution()[-1]["mean_size"])
 """
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -200,6 +200,9 @@ class BodyEngine:
             self._build(ck["position"], ck["velocity"], ck["radius"], ck["mass"], box,
                         predict=False)
             self.restore(ck)
+            if self.momentum_scale is None:
+                self.momentum_scale = 1.0  # until the state's own is known
+                self.momentum_scale = self._momentum_reference(self.diagnostics(overlap=False))
             if observe_every is None:
                 observe_every = None if math.isnan(acc["observe_every"]) else acc["observe_every"]
         if observe_every is None and ck is None:
@@ -216,7 +219,15 @@ class BodyEngine:
             self.angular_momentum_initial = d["angular_momentum"].copy()
             self._p_scale = d["momentum_scale"]
             self._l_scale = d["angular_momentum_scale"]
+            self.momentum_scale = self._momentum_reference(d)
         self.record()
+
+    def _momentum_reference(self, d):
+        """The scale of ``momentum_drift``, fixed at the start: ``√(2 M (K + |W|))`` (kinetic
+        energy ``K``, potential ``W`` with gravity), nonzero for a cold cloud; ``1`` at rest
+        without gravity (:meth:`hsim.engine.spheres.SphereEngine._momentum_scale`)."""
+        w = abs(d.get("potential_energy", 0.0)) + abs(d.get("internal_potential_energy", 0.0))
+        return math.sqrt(2.0 * float(np.sum(self.sphere_mass)) * (d["kinetic_energy"] + w)) or 1.0
 
     # -- construction ------------------------------------------------------------------------
     @staticmethod
@@ -316,6 +327,9 @@ class BodyEngine:
         self._p_scale = acc["momentum_scale"]
         self._l_scale = acc["angular_momentum_scale"]
         self.time = float(ck["time"])
+        # files of an older hsim have none: the scale of their state at the checkpoint
+        self.momentum_scale = (acc["momentum_reference"] if "momentum_reference" in acc
+                               else None)
         if self.gravity is not None:
             self.gravity.restore(acc)
 
@@ -415,11 +429,33 @@ class BodyEngine:
                   "bounding_radius": a.rho[ids]}
         return {k: _frozen(np.array(v)) for k, v in arrays.items()}
 
-    def _members(self):
+    def _members(self, a=None):
+        a = self.a if a is None else a
         pos = np.zeros((self.n, 3))
         vel = np.zeros((self.n, 3))
-        E.member_state(*self.a.member_args(), pos, vel)
+        E.member_state(*a.member_args(), pos, vel)
         return pos, vel
+
+    def _at(self, t):
+        """The body arrays at absolute time ``t`` in a copy (the engine's own are left as they
+        are, so a frame never changes the trajectory); with an open gravity step, its
+        velocities and angular momenta at a synchronised point of it:
+        ``V + F/m (t − t₀ − h/2)``, ``L + τ (t − t₀ − h/2)`` (``docs/theory.md`` §7)."""
+        a = self.a
+        if t == self.time and (self.gravity is None or not self.gravity.open):
+            return a
+        c = replace(a, X=a.X.copy(), Xu=a.Xu.copy(), V=a.V.copy(), q=a.q.copy(),
+                    L=a.L.copy(), I=a.I.copy(), tloc=a.tloc.copy())
+        E.sync_all(t, *c.sync_args())
+        g = self.gravity
+        if g is not None and g.open:
+            pos, _ = self._members(c)
+            F, T = self._body_forces(pos, c)
+            h = 0.5 * g.step - (g.next_kick - t)
+            live = c.alive != 0
+            c.V[live] += F[live] / c.m[live, None] * h
+            c.L[live] += T[live] * h
+        return c
 
     def cluster_sizes(self):
         """``{size: count}`` of the live bodies now (size = number of member spheres)."""
@@ -461,7 +497,7 @@ class BodyEngine:
         """What ``run(events=n)`` counts: contacts (merges and bounces)."""
         return int(self.a.counters[E.C_CONTACTS])
 
-    def diagnostics(self, overlap=True):
+    def diagnostics(self, overlap=True, t=None):
         """Energies, momenta and their errors, counters and the largest overlap, now.
 
         ``kinetic_energy`` is translational + rotational; ``total_energy`` is that plus, with
@@ -471,11 +507,14 @@ class BodyEngine:
         angular momentum about the origin (3-vector; in a periodic box of unwrapped centres,
         less the image bookkeeping of :mod:`.engine`), and ``angular_momentum_error`` is
         ``max_k |L_k − L_0,k|`` over ``Σ_b |X_b × m_b V_b| + |L_b|`` (the larger of its value at
-        the start and now); ``momentum_drift`` is ``max_k |P_k − P_0,k| / Σ_b m_b |V_b|``.
+        the start and now); ``momentum_drift`` is ``max_k |P_k − P_0,k|`` over the scale fixed at the start
+        (:meth:`_momentum_reference`).
         ``max_overlap`` is the largest ``1 − r/(r_i + r_j)`` over spheres of different bodies
-        (all pairs, skipped with ``overlap=False``).
+        (all pairs, skipped with ``overlap=False``). Everything is taken at absolute time ``t``
+        (default :attr:`time`) from the synchronised step (:meth:`_at`).
         """
-        a = self.a
+        t = self.time if t is None else t
+        a = self._at(t)
         alive = a.alive != 0
         m, V, X, L = a.m[alive], a.V[alive], a.Xu[alive], a.L[alive]
         ke_t = float(0.5 * np.sum(m * np.sum(V * V, axis=1)))
@@ -486,7 +525,7 @@ class BodyEngine:
         p_scale = float(np.sum(m * np.linalg.norm(V, axis=1)))
         l_scale = float(np.sum(np.linalg.norm(orb, axis=1) + np.linalg.norm(L, axis=1)))
         cnt = a.counters
-        d = {"time": self.time, "kinetic_energy": ke_t + ke_r,
+        d = {"time": t, "kinetic_energy": ke_t + ke_r,
              "translational_energy": ke_t, "rotational_energy": ke_r,
              "energy_dissipated": float(a.accum[E.A_DISSIPATED]),
              "momentum": P_, "angular_momentum": Lt,
@@ -497,7 +536,7 @@ class BodyEngine:
         d["total_energy"] = d["kinetic_energy"]
         pos = None
         if self.gravity is not None:
-            pos, _ = self._members()
+            pos, _ = self._members(a)
             w_all = self.gravity.potential_energy(pos[:, :self.dim], self.sphere_mass)
             w_int = float(E.internal_potential(pos, self.sphere_mass, a.alive, a.start,
                                                a.cnt, a.pool_sph, self.gravity.G))
@@ -511,13 +550,13 @@ class BodyEngine:
             d["energy_error"] = ((d["total_energy"] + d["energy_dissipated"] - e0) / abs(e0)
                                  if e0 else 0.0)
             d["momentum_drift"] = (float(np.max(np.abs(P_ - self.momentum_initial), initial=0.0))
-                                   / (max(self._p_scale, p_scale) or 1.0))
+                                   / self.momentum_scale)
             d["angular_momentum_error"] = (
                 float(np.max(np.abs(Lt - self.angular_momentum_initial)))
                 / (max(self._l_scale, l_scale) or 1.0))
         if overlap:
             if pos is None:
-                pos, _ = self._members()
+                pos, _ = self._members(a)
             d["max_overlap"] = float(E.max_member_overlap(pos, self.sphere_radius, a.owner,
                                                           a.box, self.dim, self.bc))
         return d
@@ -542,7 +581,8 @@ class BodyEngine:
             "energy_dissipated": d["energy_dissipated"],
             "relative_energy_change": (e1 - e0) / abs(e0) if e0 else 0.0,
             "energy_error": d["energy_error"], "potential_energy": d.get("potential_energy"),
-            "momentum_drift": d["momentum_drift"], "max_overlap": d["max_overlap"],
+            "momentum_drift": d["momentum_drift"], "momentum_conserved": True,
+            "max_overlap": d["max_overlap"],
             "n_particles": self.n, "engine": self.name, "wall_events": 0,
             "refreshes": d["refreshes"],
             "temperature": mv2 / (nb * self.dim) if nb else 0.0,  # per body
@@ -611,13 +651,13 @@ class BodyEngine:
         raise err
 
     # -- gravity -----------------------------------------------------------------------------
-    def _body_forces(self, pos):
+    def _body_forces(self, pos, a=None):
         """``(F, τ)`` per body slot from the member accelerations at ``pos`` ``(N, 3)``."""
         acc = np.zeros((self.n, 3))
         acc[:, :self.dim] = self.gravity.accelerations(pos[:, :self.dim], self.sphere_mass)
         F = np.zeros((self.n, 3))
         T = np.zeros((self.n, 3))
-        a = self.a
+        a = self.a if a is None else a
         E.body_forces(pos, acc, self.sphere_mass, a.X, a.alive, a.start, a.cnt, a.pool_sph, F, T)
         return F, T
 
@@ -676,16 +716,18 @@ class BodyEngine:
     def _observables(self):
         return OBSERVABLES + (GRAVITY_OBSERVABLES if self.gravity is not None else ())
 
-    def frame_data(self):
-        """``(position, velocity, observables, per_frame)`` of a frame now."""
-        d = self.diagnostics(overlap=False)
+    def frame_data(self, t=None):
+        """``(position, velocity, observables, per_frame)`` of a frame at absolute time ``t``
+        (default :attr:`time`), computed in a copy (:meth:`_at`)."""
+        t = self.time if t is None else t
+        d = self.diagnostics(overlap=False, t=t)
         obs = {k: d[k] for k in self._observables()}
-        a = self.a
+        a = self._at(t)
         owner = a.owner
         spins = np.zeros((self.n, 3))
         for b in np.flatnonzero(a.alive):
             spins[owner == b] = _spin(a.q[b], a.L[b], a.I[b])
-        pos, vel = self._members()
+        pos, vel = self._members(a)
         return (pos[:, :self.dim], vel[:, :self.dim], obs,
                 {"body": owner, "body_position": a.X[owner], "orientation": a.q[owner],
                  "spin": spins})
@@ -722,6 +764,7 @@ class BodyEngine:
         acc.update({f"angular_momentum_initial_{k}": float(v)
                     for k, v in enumerate(self.angular_momentum_initial)})
         acc["momentum_scale"] = float(self._p_scale)
+        acc["momentum_reference"] = float(self.momentum_scale)
         acc["angular_momentum_scale"] = float(self._l_scale)
         acc["observe_every"] = math.nan if self.observe_every is None else float(
             self.observe_every)

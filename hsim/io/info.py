@@ -24,6 +24,13 @@ def describe(path: str | os.PathLike) -> str:
           checkpoints: 3  last at t = 10
     """
     path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise ValueError(f"{path}: no such file")
+    with open(path, "rb") as raw:
+        signature = raw.read(8)
+    if signature != HDF5_SIGNATURE:  # HDF5 files start with it (a user block aside: not ours)
+        raise ValueError(f"{path}: not an HDF5 file, so neither an H5MD trajectory nor an hsim "
+                         f"checkpoint ({_what(signature)})")
     with open_for_read(path) as f:
         is_trajectory = "h5md" in f
         has_checkpoints = GROUP in f
@@ -32,6 +39,22 @@ def describe(path: str | os.PathLike) -> str:
     if has_checkpoints:
         return _describe_checkpoint(path)
     raise ValueError(f"{path}: neither an H5MD trajectory nor an hsim checkpoint")
+
+
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def _what(signature: bytes) -> str:
+    """A guess at what a file starting with ``signature`` is, for the message."""
+    if not signature:
+        return "it is empty"
+    if signature.startswith(b"GSD"):
+        return "it looks like a GSD file: open it with gsd or OVITO"
+    try:
+        signature.decode("utf-8")
+    except UnicodeDecodeError:
+        return "its first bytes are not HDF5's"
+    return "it looks like a text file"
 
 
 def _describe_trajectory(path: str) -> str:

@@ -373,6 +373,7 @@ def test_h5md_resume_rewrites_identical_frames(tmp_path, monkeypatch, kind):
     whole.close()
     part = make(b)
     part.attach_output()
+    part._write_end = lambda: None  # killed: the end of its run is never written
     part.run(until=t_kill)
     part.close()
     resumed = Simulation.from_checkpoint(b)

@@ -747,3 +747,21 @@ def test_per_frame_elements_round_trip_and_survive_a_resume(tmp_path):
     again = read_trajectory(path)
     for key in ("id", "mass", "position", "orientation"):
         np.testing.assert_array_equal(again[key], traj[key])
+
+
+def test_info_on_a_file_that_is_not_hdf5_says_so(tmp_path):
+    """``hsim info`` on a text file, an empty file or a missing one: a ValueError naming what
+    the file is not (the command prints it as ``hsim: <message>``), no h5py traceback."""
+    import pytest
+
+    from hsim.io.info import describe
+    text = tmp_path / "scene.yaml"
+    text.write_text("dimension: 2\n")
+    with pytest.raises(ValueError, match="not an HDF5 file.*text file"):
+        describe(text)
+    empty = tmp_path / "empty.h5"
+    empty.write_bytes(b"")
+    with pytest.raises(ValueError, match="not an HDF5 file.*empty"):
+        describe(empty)
+    with pytest.raises(ValueError, match="no such file"):
+        describe(tmp_path / "missing.h5")
