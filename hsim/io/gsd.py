@@ -11,6 +11,11 @@ Conventions of the exported file:
   (1.0 if every radius is 0), so a viewer shows them as a row of discs.
 - Positions, velocities, ``diameter = 2 radius`` and mass are float32; every particle has type
   ``"A"``; ``configuration.step`` is the H5MD step.
+- Merging runs (per-frame ``id``, −1 for a sphere merged away): each frame holds only the
+  spheres present, with their per-frame mass and radius, so ``N`` falls from frame to frame;
+  the GSD ``particles.body`` of a sphere is then its id, so the spheres can be followed.
+- Aggregate runs (per-frame ``body``): ``particles.body`` is each sphere's body id (the lowest
+  sphere index in its body; a monomer is ``-1``, HOOMD's "no body").
 """
 from __future__ import annotations
 
@@ -29,12 +34,31 @@ def export_gsd(h5_path: str | os.PathLike, gsd_path: str | os.PathLike) -> int:
     traj = read_trajectory(h5_path)
     if len(traj["time"]) == 0:
         raise ValueError(f"{os.fspath(h5_path)}: no frames to export")
-    box, centre = _box(header, traj["position"])
+    present = (traj["id"] >= 0 if "id" in traj
+               else np.ones(traj["position"].shape[:2], dtype=bool))
+    box, centre = _box(header, traj["position"], present, traj.get("radius"))
     with hoomd.open(os.fspath(gsd_path), "w") as out:
         for k in range(len(traj["time"])):
+            rows = present[k]
             out.append(_frame(hoomd, header, box, int(traj["step"][k]),
-                              traj["position"][k] - centre, traj["velocity"][k]))
+                              traj["position"][k][rows] - centre, traj["velocity"][k][rows],
+                              _per_frame(header, traj, k, rows)))
     return len(traj["time"])
+
+
+def _per_frame(header: dict[str, Any], traj: dict[str, np.ndarray], k: int,
+               rows: np.ndarray) -> dict[str, np.ndarray]:
+    """Mass, radius and body ids of the rows of frame ``k`` that are exported."""
+    mass = traj["mass"][k] if "mass" in traj else header["mass"]
+    radius = traj["radius"][k] if "radius" in traj else header["radius"]
+    out = {"mass": np.asarray(mass)[rows], "radius": np.asarray(radius)[rows]}
+    if "id" in traj:
+        out["body"] = traj["id"][k][rows]
+    elif "body" in traj:
+        body = np.asarray(traj["body"][k], dtype=np.int64)
+        sizes = np.bincount(body, minlength=len(body))
+        out["body"] = np.where(sizes[body] > 1, body, -1)[rows]
+    return out
 
 
 def _gsd_hoomd():
@@ -46,16 +70,19 @@ def _gsd_hoomd():
     return gsd.hoomd
 
 
-def _box(header: dict[str, Any], positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """HOOMD box ``[Lx, Ly, Lz, 0, 0, 0]`` and the centre ``(d,)`` to subtract from positions."""
+def _box(header: dict[str, Any], positions: np.ndarray, present: np.ndarray,
+         radii: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """HOOMD box ``[Lx, Ly, Lz, 0, 0, 0]`` and the centre ``(d,)`` to subtract from positions
+    (of the spheres ``present`` in each frame; ``radii`` per frame when they change)."""
     d, radius = header["dimension"], header["radius"]
     if header["box_size"] is not None:
         lengths = header["box_size"]
         centre = lengths / 2
     else:
-        r = radius[None, :, None]
-        lo = (positions - r).min(axis=(0, 1))
-        hi = (positions + r).max(axis=(0, 1))
+        r = (radius[None, :] if radii is None else radii)[:, :, None]
+        mask = present[:, :, None]
+        lo = np.where(mask, positions - r, np.inf).min(axis=(0, 1))
+        hi = np.where(mask, positions + r, -np.inf).max(axis=(0, 1))
         lengths = np.where(hi > lo, hi - lo, 1.0)
         centre = (lo + hi) / 2
     box = np.zeros(6)
@@ -73,17 +100,20 @@ def _padded(array: np.ndarray) -> np.ndarray:
 
 
 def _frame(hoomd, header: dict[str, Any], box: np.ndarray, step: int,
-           position: np.ndarray, velocity: np.ndarray):
+           position: np.ndarray, velocity: np.ndarray, per: dict[str, np.ndarray]):
     frame = hoomd.Frame()
     frame.configuration.step = step
     frame.configuration.dimensions = 3 if header["dimension"] == 3 else 2
     frame.configuration.box = box.astype(np.float32)
     particles = frame.particles
-    particles.N = header["n"]
+    n = len(position)
+    particles.N = n
     particles.types = ["A"]
-    particles.typeid = np.zeros(header["n"], dtype=np.uint32)
+    particles.typeid = np.zeros(n, dtype=np.uint32)
     particles.position = _padded(position)
     particles.velocity = _padded(velocity)
-    particles.diameter = (2 * header["radius"]).astype(np.float32)
-    particles.mass = header["mass"].astype(np.float32)
+    particles.diameter = (2 * per["radius"]).astype(np.float32)
+    particles.mass = per["mass"].astype(np.float32)
+    if "body" in per:
+        particles.body = per["body"].astype(np.int32)
     return frame

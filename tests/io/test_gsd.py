@@ -94,3 +94,49 @@ def test_missing_gsd_package_gives_an_install_hint(tmp_path, monkeypatch):
     with pytest.raises(ImportError, match=r"install hsim\[gsd\]"):
         export_gsd(tmp_path / "run.h5", tmp_path / "run.gsd")
     assert not (tmp_path / "run.gsd").exists()
+
+
+def _simulate(tmp_path, scene, until):
+    import hsim
+    scene = dict(scene, run={"until": until},
+                 output={"path": str(tmp_path / "run.h5"), "every": until / 4})
+    sim = hsim.Simulation(scene)
+    sim.attach_output()
+    sim.run(until=until)
+    sim.close()
+    return sim
+
+
+def test_merging_run_exports_the_spheres_present_without_nan(tmp_path):
+    """Spheres merged away are left out of each frame (N falls), no position is NaN, and the
+    spheres keep their ids as GSD body ids."""
+    pytest.importorskip("gsd.hoomd")
+    sim = _simulate(tmp_path, {
+        "dimension": 2, "box": {"kind": "periodic"},
+        "particles": {"generate": {"kind": "random_gas", "n": 120, "packing_fraction": 0.3,
+                                   "temperature": 1.0, "seed": 2}, "radius": 0.5},
+        "collisions": {"model": "merge", "merge": "always"}}, 2.0)
+    export_gsd(tmp_path / "run.h5", tmp_path / "run.gsd")
+    frames = read_back(tmp_path / "run.gsd")
+    assert frames[0].particles.N == 120
+    assert frames[-1].particles.N == sim.engine.system.n < 120
+    for frame in frames:
+        assert np.all(np.isfinite(frame.particles.position))
+        assert len(frame.particles.body) == frame.particles.N
+    np.testing.assert_array_equal(frames[-1].particles.body, sim.state["id"])
+
+
+def test_aggregate_run_exports_its_body_ids(tmp_path):
+    """Spheres stuck into one body share its id; monomers are HOOMD's -1."""
+    pytest.importorskip("gsd.hoomd")
+    sim = _simulate(tmp_path, {
+        "dimension": 2, "box": {"kind": "periodic"},
+        "particles": {"generate": {"kind": "random_gas", "n": 100, "packing_fraction": 0.2,
+                                   "temperature": 1.0, "seed": 4}, "radius": 0.5},
+        "collisions": {"model": "stick"}}, 3.0)
+    export_gsd(tmp_path / "run.h5", tmp_path / "run.gsd")
+    body = read_back(tmp_path / "run.gsd")[-1].particles.body
+    owner = sim.state["body"]
+    sizes = np.bincount(owner, minlength=len(owner))
+    np.testing.assert_array_equal(body, np.where(sizes[owner] > 1, owner, -1))
+    assert np.any(body >= 0) and np.any(body == -1)
