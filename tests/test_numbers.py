@@ -130,3 +130,25 @@ def test_rough_spheres_write_spin_and_rotational_temperature(tmp_path):
         o = f["observables/T_rot"]
         assert set(o) >= {"step", "time", "value"}
         assert o["value"][-1] == pytest.approx(t_rot, rel=1e-12)
+
+
+def test_an_initial_spin_from_the_scene_seeds_rough_spheres():
+    """Two rough spheres, one spinning (``particles.spin``), collide head on a little off
+    centre: the spin is in the state from the start, and total angular momentum (orbital +
+    ``Σ q m R² ω``) is conserved through the collision, as the resolver's impulse keeps it."""
+    scene = {"dimension": 3, "box": {"kind": "open"},
+             "particles": {"position": [[0.0, 0.0, 0.0], [3.0, 0.4, 0.0]],
+                           "velocity": [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]],
+                           "spin": [[0.0, 0.0, 2.0], [0.5, 0.0, -1.0]], "radius": 0.5},
+             "collisions": {"model": "rough", "e": 0.9, "e_t": 0.4},
+             "run": {"until": 3.0}}
+    sim = hsim.Simulation(scene)
+    np.testing.assert_array_equal(sim.state["spin"], [[0, 0, 2.0], [0.5, 0, -1.0]])
+    l0 = sim.diagnostics()["angular_momentum"]
+    e0 = sim.diagnostics()["total_energy"]
+    sim.run(until=3.0)
+    d = sim.diagnostics()
+    assert d["collisions"] == 1
+    np.testing.assert_allclose(d["angular_momentum"], l0, rtol=0, atol=1e-14)
+    assert not np.array_equal(sim.state["spin"], [[0, 0, 2.0], [0.5, 0, -1.0]])
+    assert d["total_energy"] + d["energy_dissipated"] == pytest.approx(e0, rel=1e-14)
