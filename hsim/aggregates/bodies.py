@@ -189,7 +189,12 @@ class BodyEngine:
         ck = checkpoint
         if ck is None:
             p = particles
-            self._build(p.position, p.velocity, p.radius, p.mass, p.box_size)
+            seeded = p.body is not None or p.spin is not None
+            self._build(p.position, p.velocity, p.radius, p.mass, p.box_size,
+                        predict=not seeded)
+            if seeded:
+                self._seed_bodies(p.body, p.spin, p.position, p.velocity)
+                self._predict_all(0.0)
         else:
             if "agg_X" not in ck["per_particle"]:
                 raise ValueError(f"checkpoint: no per-particle agg_X for a scene of collisions."
@@ -293,6 +298,60 @@ class BodyEngine:
                                  "(aggregates need room for their images)")
         if predict:
             self._predict_all(0.0)
+
+    def _seed_bodies(self, body, spin, position, velocity):
+        """Start from the scene's rigid bodies (``particles.body``: spheres of one id form one
+        body) and spins (``particles.spin``, world ``ω`` per sphere). Per body: mass
+        ``M = Σ m``, centre of mass, the inertia tensor of its members (principal frame,
+        :meth:`.rigid.RigidBody.from_spheres`), ``V = Σ m v / M`` and, about the centre of mass,
+        ``L = Σ m r × v + Σ κ m R² ω`` (``docs/theory.md`` §6). The body's slot is its lowest
+        sphere index, as for bodies that grow by sticking."""
+        from .rigid import RigidBody
+        a, n, dim, kappa = self.a, self.n, self.dim, self.kappa
+        r, m = self.sphere_radius, self.sphere_mass
+        p3 = np.zeros((n, 3))
+        p3[:, :dim] = position
+        v3 = np.zeros((n, 3))
+        v3[:, :dim] = velocity
+        w = np.zeros((n, 3)) if spin is None else np.asarray(spin, dtype=np.float64)
+        ids = np.arange(n) if body is None else np.asarray(body)
+        groups = {}
+        for i, b in enumerate(ids.tolist()):
+            groups.setdefault(b, []).append(i)
+        a.alive[:] = 0
+        a.cnt[:] = 0
+        a.pool_sph[:] = -1
+        row = 0
+        for members in sorted(groups.values()):
+            k = np.array(members)
+            slot = members[0]
+            mk = m[k]
+            M = float(mk.sum())
+            if len(k) == 1:
+                X, q, off = p3[slot].copy(), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros((1, 3))
+                inertia = np.full(3, kappa * m[slot] * r[slot] ** 2)
+            else:
+                rb = RigidBody.from_spheres(p3[k, :dim], radii=r[k], masses=mk,
+                                            inertia_factor=kappa)
+                X, q, off, inertia = rb.position, rb.quaternion, rb.offsets, rb.inertia
+            V = (mk[:, None] * v3[k]).sum(axis=0) / M
+            L = (np.cross(p3[k] - X, mk[:, None] * v3[k]).sum(axis=0)
+                 + ((kappa * mk * r[k] ** 2)[:, None] * w[k]).sum(axis=0))
+            if dim == 2:
+                L[:2] = 0.0
+            if self.bc == PERIODIC:
+                X = X.copy()
+                X[:dim] = np.mod(X[:dim], a.box[:dim])
+            a.X[slot], a.Xu[slot], a.V[slot], a.q[slot] = X, X, V, q
+            a.L[slot], a.I[slot], a.m[slot] = L, inertia, M
+            a.rho[slot] = float(np.max(np.linalg.norm(off, axis=1) + r[k]))
+            a.alive[slot], a.start[slot], a.cnt[slot] = 1, row, len(k)
+            a.pool_off[row:row + len(k)] = off
+            a.pool_rad[row:row + len(k)] = r[k]
+            a.pool_sph[row:row + len(k)] = k
+            a.owner[k] = slot
+            row += len(k)
+        a.iparams[E.I_TOP] = row
 
     def _predict_all(self, now):
         """Predict every body's event at ``now`` (all synchronised there) and rebuild the heap."""

@@ -614,3 +614,41 @@ def test_bad_input_names_the_field():
     with pytest.raises(ValueError, match=r"e: got 1.5; expected a number in \[0, 1\]"):
         a, b, c = touching_pair(np.random.default_rng(0), 3)
         bounce(a, b, c, 1.5)
+
+
+def test_a_two_group_scene_starts_with_one_body_of_the_right_invariants():
+    """A scene of two groups, the first one rigid body (``body: 3``): one body with its
+    members' mass, momentum, angular momentum about its centre and, given a rigid motion, its
+    spin; the sphere of the second group stays a monomer with its own spin."""
+    import numpy as np
+
+    import hsim
+    w = 0.7
+    xa = np.array([[1.0, 1.0, 1.0], [2.0, 1.0, 1.0]])
+    xb = np.array([[1.5, 1.9, 1.0]])
+    x = np.vstack([xa, xb])
+    m = np.array([1.0, 1.0, 1.0])
+    com = (m[:, None] * x).sum(0) / 3
+    vcm = np.array([0.1, -0.2, 0.05])
+    omega = np.array([0.0, 0.0, w])
+    v = vcm + np.cross(omega, x - com)  # the scene turns the group rigidly about com
+    scene = {"dimension": 3, "box": {"kind": "open"},
+             "particles": [
+                 {"position": x.tolist(), "velocity": [vcm.tolist()] * 3, "radius": 0.5, "body": 3,
+                  "spin": omega.tolist()},
+                 {"position": [[8.0, 8.0, 8.0]], "velocity": [[0.0, 0.0, 0.0]], "radius": 0.5,
+                  "spin": [1.0, 0.0, 0.0]}],
+             "collisions": {"model": "stick"}, "run": {"until": 1.0}}
+    sim = hsim.Simulation(scene)
+    b = sim.engine.bodies
+    assert sim.engine.n_bodies == 2 and list(b["n_members"]) == [3, 1]
+    kappa = sim.engine.kappa
+    assert b["mass"][0] == 3 * 1.0 and np.allclose(b["position"][0], com, atol=1e-15)
+    np.testing.assert_allclose(b["velocity"][0], vcm, atol=1e-15)
+    L = np.cross(x - com, m[:, None] * v).sum(0) + 3 * kappa * 0.25 * omega
+    np.testing.assert_allclose(b["angular_momentum"][0], L, atol=1e-14)
+    np.testing.assert_allclose(b["spin"][0], omega, atol=1e-13)  # rigid motion: ω back
+    np.testing.assert_allclose(b["spin"][1], [1.0, 0, 0], atol=1e-14)
+    np.testing.assert_allclose(sim.state["velocity"][:3], v, atol=1e-13)
+    sim.run(until=1.0)  # and it moves on as one body
+    assert sim.engine.n_bodies == 2
