@@ -129,6 +129,7 @@ def cmd_run(args):
     events = None
     if run.max_events is not None:
         events = max(0, run.max_events - sim.engine.counts()["events"])
+    _compile(sim)
     bar = _progress(sim, run.until, run.max_events, args.progress)
     failure = None
     try:
@@ -242,13 +243,34 @@ def _stop_checkpoint(args):
     return f"{Path(args.scene).stem}.stop.h5"
 
 
+COMPILE_NOTE_S = 0.5  # say that kernels are being compiled once it has taken this long
+
+
+def _compile(sim):
+    """Compile (or load from the cache) the scene's kernels before the run, saying so on
+    standard error when it takes a while: the first run of a kind of scene compiles for tens of
+    seconds, and the summary then reports that time apart (``compile_s``)."""
+    import threading
+    note = threading.Timer(COMPILE_NOTE_S, lambda: print(
+        "hsim: compiling kernels (first use of this scene kind)…", file=sys.stderr, flush=True))
+    note.daemon = True
+    note.start()
+    try:
+        sim.compile()
+    finally:
+        note.cancel()
+
+
 def format_summary(s):
-    """The one-line end-of-run summary."""
+    """The one-line end-of-run summary; rates are of the run alone, compile time apart."""
     energy = (f"ΔE/E {s['relative_energy_change']:+.2e}" if s["energy_dissipated"] == 0
               else f"dissipated {s['energy_dissipated']:.6g}")
+    momentum = ("momentum not conserved (walls)" if s.get("momentum_drift") is None
+                else f"momentum drift {s['momentum_drift']:.1e}")
     line = (f"{s['status']}: t={s['time']:.6g} events={s['events']} collisions={s['collisions']} "
-            f"wall={s['wall_s']:.2f}s cpu={s['cpu_s']:.2f}s {s['collisions_per_s']:.3g} coll/s "
-            f"{energy} momentum drift {s['momentum_drift']:.1e} max overlap {s['max_overlap']:.1e}")
+            f"wall={s['wall_s']:.2f}s cpu={s['cpu_s']:.2f}s (compile {s.get('compile_s', 0):.2f}s) "
+            f"{s['collisions_per_s']:.3g} coll/s {energy} {momentum} "
+            f"max overlap {s['max_overlap']:.1e}")
     c = s.get("collapse")
     if c:
         line += (f"\ninelastic collapse at t={c['time']:.17g}: {len(c['particles'])} particles, "
