@@ -5,6 +5,7 @@ The command is a process of its own, so it fixes glibc's mmap threshold for it
 leaves the allocator as it is.
 """
 import argparse
+import contextlib
 import json
 import signal
 import sys
@@ -124,12 +125,13 @@ def cmd_run(args):
     exit code is 128 + the signal (130 for SIGINT, 143 for SIGTERM). ``hsim run --resume``
     continues from that checkpoint."""
     from .simulation import INTERRUPTED, SimulationError
-    sim = _resumed(args) if args.resume else _fresh(args)
+    with _compiling():
+        sim = _resumed(args) if args.resume else _fresh(args)
+        sim.compile()
     run = sim.scene.run
     events = None
     if run.max_events is not None:
         events = max(0, run.max_events - sim.engine.counts()["events"])
-    _compile(sim)
     bar = _progress(sim, run.until, run.max_events, args.progress)
     failure = None
     try:
@@ -246,17 +248,18 @@ def _stop_checkpoint(args):
 COMPILE_NOTE_S = 0.5  # say that kernels are being compiled once it has taken this long
 
 
-def _compile(sim):
-    """Compile (or load from the cache) the scene's kernels before the run, saying so on
-    standard error when it takes a while: the first run of a kind of scene compiles for tens of
-    seconds, and the summary then reports that time apart (``compile_s``)."""
+@contextlib.contextmanager
+def _compiling():
+    """Say so on standard error when building the simulation and compiling its kernels
+    (:meth:`hsim.Simulation.compile`) takes a while: the first run of a kind of scene compiles
+    for tens of seconds, which the summary reports apart (``compile_s``)."""
     import threading
     note = threading.Timer(COMPILE_NOTE_S, lambda: print(
         "hsim: compiling kernels (first use of this scene kind)…", file=sys.stderr, flush=True))
     note.daemon = True
     note.start()
     try:
-        sim.compile()
+        yield
     finally:
         note.cancel()
 

@@ -71,25 +71,29 @@ class Simulation:
         cls = engine_class(scene)
         cls.check(scene, loop=engine, **engine_options)
         particles = None
-        if ckpt is None:
-            particles = build_particles(scene)
-            scene = resolve(scene, particles)
-        else:
-            scene = resolve(scene, _CheckpointParticles(ckpt))
-        self.engine = cls(scene, particles, ckpt, loop=engine, **engine_options)
+        clock = _CompileClock()
+        with clock:  # generating a gas and building the engine compile (or load) kernels
+            if ckpt is None:
+                particles = build_particles(scene)
+                scene = resolve(scene, particles)
+            else:
+                scene = resolve(scene, _CheckpointParticles(ckpt))
+            self.engine = cls(scene, particles, ckpt, loop=engine, **engine_options)
         self._engine_options = dict(engine_options, engine=engine)
         self.frame = 0  # frames written (the H5MD step of the last one)
         self.frame_grid = 0  # the last k of the frame grid k · output.every passed
         self.status = "ready"
         self.wall_s = 0.0
         self.cpu_s = 0.0
-        self.compile_s = 0.0
+        self.compile_s = clock.seconds  # compiling in building, compile() and runs
+        self._run_compile_s = 0.0  # the part of compile_s inside runs (and so in cpu_s)
         self._writer = None
         self._frame_t = self._checkpoint_t = None  # times of the last frame and checkpoint
         if ckpt is not None:
             acc = ckpt["accumulators"]
             self.wall_s, self.cpu_s = acc["wall_s"], acc["cpu_s"]
-            self.compile_s = acc.get("compile_s", 0.0)
+            self.compile_s += acc.get("compile_s", 0.0)
+            self._run_compile_s = acc.get("run_compile_s", 0.0)
             self.frame = int(ckpt["step"])
             self.frame_grid = int(acc.get("frame_grid", self.frame))
             self._frame_t = self._checkpoint_t = float(ckpt["time"])  # its frame is written
@@ -144,10 +148,11 @@ class Simulation:
         """The run summary (the names later tools rely on; never rename them).
 
         ``compile_s`` is the time spent compiling (or loading from numba's cache) the kernels
-        of this scene kind, in :meth:`compile` and in runs; ``collisions_per_s`` counts the
-        run alone, over ``cpu_s − compile_s``."""
+        of this scene kind: in building the simulation, in :meth:`compile` and in runs;
+        ``cpu_s`` is the runs' CPU time and ``collisions_per_s`` counts the runs alone, without
+        the compiling inside them."""
         d = self.engine.summary(self.status, self.wall_s, self.cpu_s)
-        run_s = self.cpu_s - self.compile_s
+        run_s = self.cpu_s - self._run_compile_s
         d["compile_s"] = self.compile_s
         d["collisions_per_s"] = d["collisions"] / run_s if run_s > 0 else 0.0
         return d
@@ -245,6 +250,7 @@ class Simulation:
             self.wall_s += _time.perf_counter() - wall0
             self.cpu_s += _time.process_time() - cpu0
             self.compile_s += clock.seconds
+            self._run_compile_s += clock.seconds
             self.engine.record()
             self.stopped_by, self._stop = self._stop, None
         self.status = status
@@ -404,6 +410,7 @@ class Simulation:
         acc["wall_s"] = float(self.wall_s)
         acc["cpu_s"] = float(self.cpu_s)
         acc["compile_s"] = float(self.compile_s)
+        acc["run_compile_s"] = float(self._run_compile_s)
         acc["frame_grid"] = float(self.frame_grid)
         return ckpt
 
