@@ -245,7 +245,7 @@ def _stop_checkpoint(args):
     return f"{Path(args.scene).stem}.stop.h5"
 
 
-COMPILE_NOTE_S = 0.5  # say that kernels are being compiled once it has taken this long
+COMPILE_NOTE_S = 2.0  # say that kernels are being compiled once it has taken this long
 
 
 @contextlib.contextmanager
