@@ -227,7 +227,7 @@ class Simulation:
                 for event in due: event.after()    # kick: open the next step, predict afresh
                 if end in due: return completed
             finally: engine.record()               # aggregates record their cluster sizes
-            if interrupted: write a checkpoint to the attached trajectory
+            store the end: its frame and checkpoint (unless written there already)
         """
         if until is None and events is None:
             raise ValueError("run: give until=<time> and/or events=<count>")
@@ -254,11 +254,7 @@ class Simulation:
             self.engine.record()
             self.stopped_by, self._stop = self._stop, None
         self.status = status
-        if status == INTERRUPTED:  # frames stay on their cadence; the checkpoint is the stop
-            if self._writer is not None:
-                self._write_checkpoint()
-        else:
-            self._write_end()
+        self._write_end()  # an interrupted run too: it stops as run(events=k) stops
         return status
 
     def request_stop(self, reason="request"):

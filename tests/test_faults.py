@@ -71,7 +71,7 @@ def assert_state_equal(a, b):
         assert a[key].tobytes() == b[key].tobytes(), key
     assert a["counters"] == b["counters"]
     for name, value in a["accumulators"].items():
-        if name not in ("wall_s", "cpu_s"):
+        if name not in ("wall_s", "cpu_s", "compile_s", "run_compile_s"):  # timings
             assert value == b["accumulators"][name], name
     for name, array in a["per_particle"].items():
         assert array.tobytes() == b["per_particle"][name].tobytes(), name

@@ -339,7 +339,7 @@ def _h5_datasets(path):
                 out[name] = obj[()]
         f.visititems(visit)
         for name, ds in f["checkpoint/accumulators"].items():
-            if name not in ("wall_s", "cpu_s"):
+            if name not in ("wall_s", "cpu_s", "compile_s", "run_compile_s"):  # timings
                 out["checkpoint/accumulators/" + name] = ds[()]
     return out
 
