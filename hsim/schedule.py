@@ -12,7 +12,9 @@ Rules that decide the bits of a run, kept here in one place:
 - the events coincide when their times are equal; their actions run in the order of the queue
   (end, observation, frame, checkpoint, kick), with the kick's closing half-kick before all of
   them and its opening half-kick after all of them;
-- checkpoints fall on frames (every ``round(checkpoint_every/every)``-th frame);
+- checkpoints fall on frames (every ``round(checkpoint_every/every)``-th frame); with gravity
+  they wait for the first kick at or after that time and take its re-base as their sync, so
+  that output never changes the trajectory of a run with gravity;
 - a frame needs no sync (its :attr:`~SystemEvent.sync` is ``None``): the engine computes it from
   the particles' states in a copy (``engine.frame_data(t)``), so that writing frames never
   changes a trajectory, whatever their cadence;
@@ -22,6 +24,8 @@ Rules that decide the bits of a run, kept here in one place:
   lists stay valid), a kick with others takes the full sync and re-predicts after the kick, the
   end alone takes the light sync, anything else the full sync; frames alone take none.
 """
+import math
+
 from .engine.protocol import FULL, HOLD, KICK, LIGHT
 
 SNAP = 1e-9  # a kick this fraction of its step from another event happens at that event
@@ -35,6 +39,7 @@ class SystemEvent:
     sync = FULL  # the sync this event needs when it happens alone (None: none at all)
     time = None  # the time it is due at, set by the schedule when it is
     snaps = False  # whether it moves onto another event a hair away (gravity kicks)
+    follows = False  # whether its time is taken from the kick's, once that has snapped
 
     def next_time(self, sim):
         """The absolute time of the next occurrence after ``sim.time``."""
@@ -100,14 +105,33 @@ class Frame(SystemEvent):
 
 
 class Checkpoint(SystemEvent):
-    """A checkpoint every ``output.checkpoint_every``, on a frame (the frame is written too)."""
+    """A checkpoint every ``output.checkpoint_every``, on a frame (the frame is written too).
+
+    A checkpoint needs a synchronised state, and a sync rounds every position, so checkpoints
+    would change the trajectory that follows. With gravity they need not: a checkpoint then
+    waits for the first kick at or after its time and happens with it, taking the kick's
+    re-base as its sync (:data:`~hsim.engine.protocol.KICK`), which the run takes anyway. So a
+    run with gravity follows the same history whatever its output.
+    """
 
     name = "checkpoint"
 
+    def __init__(self, on_kicks=False):
+        self.on_kicks = on_kicks
+        if on_kicks:
+            self.sync = KICK
+            self.follows = True
+
     def next_time(self, sim):
         out = sim.scene.output
-        k = max(1, round(out.checkpoint_every / out.every))
-        return (sim.frame_grid // k + 1) * k * out.every
+        if not self.on_kicks:
+            k = max(1, round(out.checkpoint_every / out.every))
+            return (sim.frame_grid // k + 1) * k * out.every
+        every = max(1, round(out.checkpoint_every / out.every)) * out.every
+        last = sim.time if sim._checkpoint_t is None else sim._checkpoint_t
+        due = (math.floor(last / every + SNAP) + 1) * every  # the next one on its grid
+        g = sim.engine.gravity
+        return g.next_kick if g.next_kick >= due - SNAP * g.step else math.inf
 
     def fire(self, sim, due):
         if "frame" not in due:
@@ -151,7 +175,7 @@ class Schedule:
         in queue order)."""
         times = {}
         for ev in self.events:
-            if not ev.snaps:
+            if not (ev.snaps or ev.follows):
                 times[ev.name] = ev.next_time(sim)
         for ev in self.events:
             if ev.snaps:
@@ -162,6 +186,9 @@ class Schedule:
                         t = v
                         ev.snap(sim, v)
                 times[ev.name] = t
+        for ev in self.events:
+            if ev.follows:
+                times[ev.name] = ev.next_time(sim)
         t = min(times.values())
         due = {ev.name: ev for ev in self.events if times[ev.name] == t}
         for ev in due.values():
@@ -191,7 +218,7 @@ def build(sim, t_end):
     if sim.engine.observe_every is not None:
         events.append(Observation())
     if sim._writer is not None and sim.scene.output is not None:
-        events += [Frame(), Checkpoint()]
+        events += [Frame(), Checkpoint(on_kicks=sim.engine.gravity is not None)]
     if sim.engine.gravity is not None:
         events.append(Kick())
     return Schedule(events)

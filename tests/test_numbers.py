@@ -35,16 +35,36 @@ def _run(scene, until, path=None, every=None, checkpoint_every=None):
     return sim
 
 
-def test_the_energy_error_does_not_depend_on_output(tmp_path):
-    """A run ending inside a gravity step (its kick snapped onto the checkpoint at 6 x 0.05,
-    which rounds past 0.3) reports the energy of the synchronised step, as the run without
-    output, ending on a kick, does (the checkpoints' syncs round positions: 1e-9)."""
+def test_with_gravity_output_changes_nothing_and_a_killed_run_resumes_the_same_history(tmp_path):
+    """Checkpoints of a run with gravity ride on its kicks, whose re-base the run takes anyway:
+    with frames and checkpoints at any cadence the history, and so the energy error, are those of
+    the run without output, to the bit; a run killed after a checkpoint and resumed from the
+    file ends in that same state."""
     plain = _run(CLOUD, 0.3)
-    framed = _run(CLOUD, 0.3, tmp_path / "a.h5", every=0.05, checkpoint_every=0.05)
-    assert framed.engine.gravity.open and not plain.engine.gravity.open
-    a, b = framed.summary(), plain.summary()
-    assert a["energy_error"] == pytest.approx(b["energy_error"], rel=1e-9)
-    assert a["energy_final"] == pytest.approx(b["energy_final"], rel=1e-12)
+    want, error = fingerprint(plain), plain.summary()["energy_error"]
+    for k, (every, ckpt) in enumerate(((0.05, 0.05), (0.07, 0.14), (0.05, 0.2))):
+        framed = _run(CLOUD, 0.3, tmp_path / f"g{k}.h5", every=every, checkpoint_every=ckpt)
+        assert fingerprint(framed) == want
+        assert framed.summary()["energy_error"] == error
+    path = tmp_path / "killed.h5"
+    sim = hsim.Simulation(dict(CLOUD, run={"until": 0.3},
+                               output={"path": str(path), "every": 0.05, "checkpoint_every": 0.1}))
+    sim.attach_output()
+
+    class Kill(Exception):
+        pass
+
+    def kill(s):
+        if s.engine.live_time > 0.25:
+            raise Kill
+
+    with pytest.raises(Kill):
+        sim.run(until=0.3, progress=kill)
+    sim.close()
+    resumed = hsim.Simulation.from_checkpoint(path)
+    assert 0.19 < resumed.time < 0.21  # the checkpoint on the kick at 0.2
+    resumed.run(until=0.3)
+    assert fingerprint(resumed) == want
 
 
 def test_writing_frames_never_changes_the_trajectory(tmp_path):
