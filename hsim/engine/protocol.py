@@ -28,7 +28,7 @@ at the last event processed (the end of a run by its event budget, or of one wit
 
 At a system event the driver calls ``engine.sync(t, mode)`` with one of the sync modes here,
 then the events' actions (``engine.kick_close(mode)``, ``engine.observe()``, frames from
-``engine.frame_data()``, checkpoints from ``engine.checkpoint()``), then
+``engine.frame_data(t)``, checkpoints from ``engine.checkpoint()``), then
 ``engine.kick_open(mode, reopen)`` if a gravity kick is among them.
 
 The other methods and attributes:
@@ -40,10 +40,12 @@ The other methods and attributes:
   ``observe_every`` (time between :meth:`observe` records, or ``None``);
 - ``start()`` before a run (opens a closed gravity step), ``record()`` at its end;
 - ``budget_count()``: what ``run(events=n)`` counts;
-- ``state``, ``diagnostics(overlap=True)``, ``summary(status, wall_s, cpu_s)``,
+- ``state``, ``diagnostics(overlap=True, t=None)`` (at ``t``, default the last sync: with
+  gravity, at a synchronised point of the step), ``summary(status, wall_s, cpu_s)``,
   ``counts()`` (``events`` and ``collisions``, cheaply);
 - ``output_layout()`` (what the H5MD writer is opened with), ``resume_output(path)``,
-  ``frame_data()`` (positions, velocities, observables, per-frame extras);
+  ``frame_data(t)`` (positions, velocities, observables, per-frame extras at ``t``, computed
+  in copies: a frame synchronises nobody);
 - ``checkpoint()`` and ``restore(ckpt)``: the whole state, bit for bit (:mod:`hsim.io.checkpoint`).
 """
 

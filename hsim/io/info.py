@@ -44,11 +44,14 @@ def describe(path: str | os.PathLike) -> str:
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
 
+GSD_MAGIC = (0x65DF65DF65DF65DF).to_bytes(8, "little")  # the first bytes of every GSD file
+
+
 def _what(signature: bytes) -> str:
     """A guess at what a file starting with ``signature`` is, for the message."""
     if not signature:
         return "it is empty"
-    if signature.startswith(b"GSD"):
+    if signature.startswith(GSD_MAGIC):
         return "it looks like a GSD file: open it with gsd or OVITO"
     try:
         signature.decode("utf-8")

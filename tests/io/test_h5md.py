@@ -765,3 +765,12 @@ def test_info_on_a_file_that_is_not_hdf5_says_so(tmp_path):
         describe(empty)
     with pytest.raises(ValueError, match="no such file"):
         describe(tmp_path / "missing.h5")
+    import gsd.hoomd
+    import numpy as np
+    frame = gsd.hoomd.Frame()
+    frame.particles.N = 1
+    frame.particles.position = np.zeros((1, 3), np.float32)
+    with gsd.hoomd.open(tmp_path / "run.gsd", "w") as f:
+        f.append(frame)
+    with pytest.raises(ValueError, match="not an HDF5 file.*GSD file"):
+        describe(tmp_path / "run.gsd")
