@@ -105,7 +105,9 @@ def test_an_interrupted_run_checkpoints_its_trajectory(tmp_path):
     ckpt = load_checkpoint(path)  # the last one: at the interruption, not on a frame
     assert ckpt["time"] == sim.time and sim.time % 5.0 != 0.0
     frames = read_trajectory(path)["time"]
-    assert frames[-1] < sim.time and np.all(frames % 5.0 == 0.0)  # no frame added
+    # the end is stored, as for any run stopped by its budget: the frames of the cadence, then
+    # one at the stop
+    assert frames[-1] == sim.time and np.all(frames[:-1] % 5.0 == 0.0)
     resumed = hsim.Simulation.from_checkpoint(path)
     assert state_bytes(resumed) == state_bytes(sim)
     assert resumed.run(until=60.0) == sim.run(until=60.0) == "completed"
@@ -245,8 +247,9 @@ def test_sigint_three_seconds_into_hsim_run_then_resume_reproduces_the_run(tmp_p
     assert "stopped by SIGINT; continue with: hsim run --resume gas.h5" in stdout
     s = json.loads(summary.read_text())
     assert s["status"] == "interrupted" and 0 < s["time"] < GAS["run"]["until"]
-    frames = read_trajectory(path)  # readable, frames on the cadence only
-    assert len(frames["time"]) >= 2 and np.all(frames["time"] % 40.0 == 0.0)
+    frames = read_trajectory(path)  # readable: frames on the cadence, and the stop's
+    assert len(frames["time"]) >= 3 and np.all(frames["time"][:-1] % 40.0 == 0.0)
+    assert frames["time"][-1] == s["time"]
     assert load_checkpoint(path)["time"] == s["time"]
 
     resumed = tmp_path / "resumed.json"

@@ -363,31 +363,44 @@ def test_a_run_with_nothing_left_to_happen_ends_in_free_flight(box):
 
 
 def test_the_schedule_orders_coincident_events_snaps_kicks_and_picks_the_sync():
-    """System events (hsim.schedule): checkpoints on frames, a kick a hair (< 1e-9 of its step)
-    from a checkpoint moved onto it (but not onto a frame alone, which takes no sync),
-    coincident events in queue order, and the sync they take."""
+    """System events (hsim.schedule): checkpoints on frames, or with gravity on the first kick at
+    or after their time (taking the kick's re-base), a kick a hair (< 1e-9 of its step) from the
+    end moved onto it (but not onto a frame alone, which takes no sync), coincident events in
+    queue order, and the sync they take."""
     from types import SimpleNamespace as NS
 
     from hsim import schedule
     from hsim.engine import protocol as P
     gravity = NS(next_kick=2.0 + 1e-12, step=0.5)
-    sim = NS(time=1.0, frame=1, frame_grid=1, _writer=object(),
+    sim = NS(time=1.0, frame=1, frame_grid=1, _writer=object(), _checkpoint_t=1.0,
              scene=NS(output=NS(every=1.0, checkpoint_every=2.0)),
              engine=NS(observe_every=None, gravity=gravity))
     queue = schedule.build(sim, 10.0)
     assert [ev.name for ev in queue.events] == ["end", "frame", "checkpoint", "kick"]
     t, due = queue.next(sim)
-    assert t == 2.0 and list(due) == ["frame", "checkpoint", "kick"]
-    assert gravity.next_kick == 2.0  # snapped onto the checkpoint
-    assert schedule.sync_mode(due) == P.HOLD
-    assert schedule.sync_mode({"kick": due["kick"]}) == P.KICK
-    assert schedule.sync_mode({"end": queue.events[0]}) == P.LIGHT
-    assert schedule.sync_mode({"frame": due["frame"]}) is None  # computed in a copy
-    assert schedule.sync_mode({"frame": due["frame"], "kick": due["kick"]}) == P.KICK
+    assert t == 2.0 and list(due) == ["frame"]  # a frame alone, not moved onto by the kick
+    assert schedule.sync_mode(due) is None  # computed in a copy
     sim.frame = sim.frame_grid = 2
-    gravity.next_kick = 3.0 + 1e-12  # a hair after a frame alone: not moved
     t, due = queue.next(sim)
-    assert t == 3.0 and list(due) == ["frame"] and gravity.next_kick == 3.0 + 1e-12
-    gravity.next_kick = 2.7
+    assert t == 2.0 + 1e-12 and list(due) == ["checkpoint", "kick"]  # on the kick
+    assert schedule.sync_mode(due) == P.KICK  # the kick's re-base: nothing else synchronised
+    sim._checkpoint_t = t
+    gravity.next_kick = 3.5
     t, due = queue.next(sim)
-    assert t == 2.7 and list(due) == ["kick"]
+    assert t == 3.0 and list(due) == ["frame"]  # the next checkpoint waits for a kick after 4
+    sim.frame = sim.frame_grid = 3
+    gravity.next_kick = 10.0 - 1e-12  # a hair before the end: moved onto it
+    t, due = queue.next(sim)
+    assert t == 4.0 and list(due) == ["frame"]
+    sim.frame = sim.frame_grid = 9
+    t, due = queue.next(sim)
+    assert t == 10.0 and list(due) == ["end", "frame", "checkpoint", "kick"]
+    assert gravity.next_kick == 10.0
+    assert schedule.sync_mode(due) == P.HOLD  # the end with a kick: full sync, kick predicts
+    assert schedule.sync_mode({"end": queue.events[0]}) == P.LIGHT
+    plain = NS(time=1.0, frame=1, frame_grid=1, _writer=object(), _checkpoint_t=1.0,
+               scene=sim.scene, engine=NS(observe_every=None, gravity=None))
+    queue = schedule.build(plain, 10.0)
+    t, due = queue.next(plain)
+    assert t == 2.0 and list(due) == ["frame", "checkpoint"]  # without gravity: on the frame
+    assert schedule.sync_mode(due) == P.FULL

@@ -377,9 +377,10 @@ def test_h5md_resume_rewrites_identical_frames(tmp_path, monkeypatch, kind):
     part.run(until=t_kill)
     part.close()
     resumed = Simulation.from_checkpoint(b)
-    assert resumed.time == (20.0 if kind == "periodic_gas" else 2.0)
+    assert resumed.time == pytest.approx({"periodic_gas": 20.0, "gravity_mid_step": 2.01,
+                                          "gravity_on_kicks": 2.0}[kind], abs=1e-12)
     if kind != "periodic_gas":
-        assert resumed.gravity.open == (kind == "gravity_mid_step")
+        assert not resumed.gravity.open  # written between the closing and opening half-kicks
     resumed.attach_output(b, resume=True)
     resumed.run(until=t_end)
     resumed.close()
@@ -390,7 +391,8 @@ def test_h5md_resume_rewrites_identical_frames(tmp_path, monkeypatch, kind):
     for k in da:
         nan = np.asarray(da[k]).dtype.kind == "f"
         assert np.array_equal(da[k], db[k], equal_nan=nan), k
-    assert len(da["particles/trajectory/position/value"]) == 9
+    # the grid's 9 frames, and the frame each checkpoint off the grid writes with it (1.02, 2.01)
+    assert len(da["particles/trajectory/position/value"]) == 9 + 2 * (kind == "gravity_mid_step")
 
 
 def test_simulation_from_checkpoint_chooses_the_body_engine(tmp_path):
