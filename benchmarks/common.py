@@ -3,36 +3,19 @@
 A benchmark script runs from this folder (``python benchmarks/<name>.py``), so Python finds
 this module beside it. Nothing here is part of hsim.
 """
-import ctypes
 import math
 import os
 
 import numba
 import numpy as np
 
-M_MMAP_THRESHOLD = -3  # mallopt's parameter number (malloc.h)
-MMAP_THRESHOLD = 128 * 1024  # glibc's initial value
-
 
 def fix_mmap_threshold():
-    """Fix glibc's mmap threshold at 128 KiB (``mallopt``), so that the peak RSS is the memory
-    in use; True if it was set.
-
-    glibc serves each allocation above its mmap threshold with a mapping of its own, returned
-    to the system when freed, but raises the threshold to the size of any such block freed (up
-    to 32 MiB): after the generator's temporary arrays are freed, later arrays come partly from
-    pages left resident, and the peak RSS then depends on the order of earlier allocations.
-    A threshold set by the user (``MALLOC_MMAP_THRESHOLD_``) is left alone, and so is every
-    other C library.
-    """
-    if "MALLOC_MMAP_THRESHOLD_" in os.environ:
-        return False
-    try:
-        mallopt = ctypes.CDLL(None).mallopt
-    except (OSError, AttributeError):
-        return False
-    mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
-    return mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD) == 1
+    """Fix glibc's mmap threshold (:func:`hsim._malloc.fix_mmap_threshold`, as the ``hsim``
+    command does), so that the peak RSS is the memory in use; True if it was set. Imported here,
+    from the hsim the benchmark runs (a checkout compared with ``--against`` brings its own)."""
+    from hsim._malloc import fix_mmap_threshold as fix
+    return fix()
 
 
 def gas(n, phi, dim=3, seed=1):
