@@ -4,7 +4,6 @@ A benchmark script runs from this folder (``python benchmarks/<name>.py``), so P
 this module beside it. Nothing here is part of hsim.
 """
 import math
-import os
 
 import numba
 import numpy as np
