@@ -125,9 +125,8 @@ def cmd_run(args):
     exit code is 128 + the signal (130 for SIGINT, 143 for SIGTERM). ``hsim run --resume``
     continues from that checkpoint."""
     from .simulation import INTERRUPTED, SimulationError
-    with _compiling():
+    with _compile_note():
         sim = _resumed(args) if args.resume else _fresh(args)
-        sim.compile()
     run = sim.scene.run
     events = None
     if run.max_events is not None:
@@ -135,8 +134,10 @@ def cmd_run(args):
     bar = _progress(sim, run.until, run.max_events, args.progress)
     failure = None
     try:
-        status = sim.run(until=run.until, events=events, progress=bar.update if bar else None,
-                         signals=(signal.SIGINT, signal.SIGTERM))
+        with _compile_note():
+            status = sim.run(until=run.until, events=events,
+                             progress=bar.update if bar else None,
+                             signals=(signal.SIGINT, signal.SIGTERM))
     except SimulationError as err:  # e.g. collapse.action: error; the summary is still written
         failure, status = err, None
     finally:
@@ -245,23 +246,30 @@ def _stop_checkpoint(args):
     return f"{Path(args.scene).stem}.stop.h5"
 
 
-COMPILE_NOTE_S = 2.0  # say that kernels are being compiled once it has taken this long
+COMPILE_NOTE = "hsim: compiling kernels (first use of this scene kind)…"
 
 
 @contextlib.contextmanager
-def _compiling():
-    """Say so on standard error when building the simulation and compiling its kernels
-    (:meth:`hsim.Simulation.compile`) takes a while: the first run of a kind of scene compiles
-    for tens of seconds, which the summary reports apart (``compile_s``)."""
-    import threading
-    note = threading.Timer(COMPILE_NOTE_S, lambda: print(
-        "hsim: compiling kernels (first use of this scene kind)…", file=sys.stderr, flush=True))
-    note.daemon = True
-    note.start()
-    try:
+def _compile_note():
+    """Say so on standard error, once, when numba starts compiling a kernel (a cache miss: the
+    first run of a kind of scene compiles for tens of seconds, which the summary reports apart
+    as ``compile_s``); kernels loaded from the cache say nothing."""
+    from numba.core import event
+
+    class Note(event.Listener):
+        def on_start(self, ev):
+            if not _compile_note.said:
+                _compile_note.said = True
+                print(COMPILE_NOTE, file=sys.stderr, flush=True)
+
+        def on_end(self, ev):
+            pass
+
+    with event.install_listener("numba:compile", Note()):
         yield
-    finally:
-        note.cancel()
+
+
+_compile_note.said = False
 
 
 def format_summary(s):
