@@ -42,7 +42,8 @@ class CollapseRule:
         if cfg.tc is not None or cfg.min_travel is not None or min_speed is not None:
             mode |= kernels.TC
         self.mode = mode
-        self.window = float(cfg.window) if cfg.window is not None else default_window(system)
+        self.window = (float(cfg.window) if cfg.window is not None
+                       else default_window(system.vel, system.rad))
         self.params = np.array([self.window, cfg.speed_floor, cfg.burst,
                                 cfg.tc if cfg.tc is not None else 0.0,
                                 cfg.min_travel if cfg.min_travel is not None else 0.0,
@@ -77,11 +78,13 @@ class CollapseRule:
         }
 
 
-def default_window(system):
-    """``WINDOW_FACTOR · σ_min / v_rms``: a tiny fraction of the time to cross a diameter."""
-    if system.n == 0:
+def default_window(velocity, radius):
+    """``WINDOW_FACTOR · σ_min / v_rms`` of the particles with these velocities and radii: a
+    tiny fraction of the time to cross a diameter."""
+    velocity = np.asarray(velocity, dtype=np.float64)
+    if len(velocity) == 0:
         return 0.0
-    v2 = float(np.mean(np.sum(system.vel ** 2, axis=1)))
+    v2 = float(np.mean(np.sum(velocity ** 2, axis=1)))
     if v2 == 0.0:
         return 0.0
-    return float(WINDOW_FACTOR * 2.0 * float(system.rad.min()) / np.sqrt(v2))
+    return float(WINDOW_FACTOR * 2.0 * float(np.min(radius)) / np.sqrt(v2))

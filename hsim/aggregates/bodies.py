@@ -634,8 +634,7 @@ class BodyEngine:
         mv2 = float(np.sum(self.a.m[alive] * np.sum(self.a.V[alive] ** 2, axis=1)))
         return {
             "status": status, "time": self.time, "events": d["events"],
-            "collisions": coll, "wall_s": wall_s, "cpu_s": cpu_s,
-            "collisions_per_s": coll / cpu_s if cpu_s > 0 else 0.0,
+            "collisions": coll, "wall_s": wall_s, "cpu_s": cpu_s,  # the rate: the driver's
             "energy_initial": e0, "energy_final": e1,
             "energy_dissipated": d["energy_dissipated"],
             "relative_energy_change": (e1 - e0) / abs(e0) if e0 else 0.0,

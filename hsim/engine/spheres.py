@@ -310,8 +310,7 @@ class SphereEngine:
         coll = int(self.system.counters[COLLISIONS])
         return {
             "status": status, "time": self.time, "events": d["events"],
-            "collisions": coll, "wall_s": wall_s, "cpu_s": cpu_s,
-            "collisions_per_s": coll / cpu_s if cpu_s > 0 else 0.0,
+            "collisions": coll, "wall_s": wall_s, "cpu_s": cpu_s,  # the rate: the driver's
             "energy_initial": e0, "energy_final": e_final,
             "energy_dissipated": d["energy_dissipated"],
             "relative_energy_change": (e_final - e0) / abs(e0) if e0 else 0.0,

@@ -11,7 +11,6 @@ run carries (and writes into its checkpoints, as YAML) is the whole of its input
 ``merge`` model also needs the gravitational constant of the scene's ``gravity`` section (the
 escape criterion), which lives there and is not copied into ``collisions``.
 """
-import numpy as np
 
 BODY_MODELS = ("stick", "aggregate_bounce")  # collision models run on rigid bodies
 
@@ -34,7 +33,7 @@ def resolve(scene, particles):
     if scene.collisions.model in BODY_MODELS or cfg.window is not None or not collapse_on(scene):
         return scene
     from ..collapse import default_window  # the engine's kernels load only when needed
-    window = default_window(_Velocities(particles.velocity, particles.radius))
+    window = default_window(particles.velocity, particles.radius)
     return scene.model_copy(update={"collapse": cfg.model_copy(update={"window": window})})
 
 
@@ -46,11 +45,3 @@ def collisions_config(scene):
         cfg["G"] = scene.gravity.G
     return cfg
 
-
-class _Velocities:
-    """The fields :func:`hsim.collapse.default_window` reads, from initial particle arrays."""
-
-    def __init__(self, vel, rad):
-        self.vel = np.asarray(vel, dtype=np.float64)
-        self.rad = np.asarray(rad, dtype=np.float64)
-        self.n = len(self.vel)
