@@ -7,7 +7,7 @@ fast engine and the reference engine produce bit-identical event times (docs/the
 import numpy as np
 from numba import njit
 
-from .boundary import SHEAR, min_image, shear_pair
+from .boundary import SHEAR, SHEAR_STRAY, min_image, shear_pair
 
 
 @njit(cache=True, _nrt=False)
@@ -215,8 +215,8 @@ def refresh_time(i, pos, vel, tloc, anchor, skin, L, dim, bc, slide):
     ``t = −c/(b + √D)`` so that nothing cancels; ``d`` is the displacement at ``t_local``.
 
     In the shearing sheet (``slide`` its deadlines, :func:`hsim.boundary.slide_deadline`) a
-    particle with a finite deadline may move only ``skin/2``, and is refreshed at its deadline
-    if that is sooner; ``d`` and ``v`` are those of the nearest image of its anchor.
+    particle with a finite deadline may move only ``α·skin`` (``α`` =
+    :data:`hsim.boundary.SHEAR_STRAY`), and is refreshed at its deadline if that is sooner; ``d`` and ``v`` are those of the nearest image of its anchor.
     """
     if bc == SHEAR:
         return _sheet_refresh_time(i, pos, vel, tloc, anchor, skin, L, dim, slide)
@@ -245,7 +245,8 @@ def _sheet_refresh_time(i, pos, vel, tloc, anchor, skin, L, dim, slide):
     v2 = vx * vx + vy * vy + vz * vz
     deadline = slide[i]
     if deadline < np.inf:
-        return min(_exit_time(tloc[i], d2, b, v2, 0.5 * skin[i]), max(deadline, tloc[i]))
+        return min(_exit_time(tloc[i], d2, b, v2, SHEAR_STRAY * skin[i]),
+                   max(deadline, tloc[i]))
     return _exit_time(tloc[i], d2, b, v2, skin[i])
 
 

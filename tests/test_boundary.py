@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 
-from hsim.boundary import fold_y
+from hsim.boundary import SH_BAND, SH_RATE, SHEAR_STRAY, fold_y, slide_deadline
 
 
 def test_the_y_fold_gives_the_bits_of_its_formula_everywhere():
@@ -18,3 +18,19 @@ def test_the_y_fold_gives_the_bits_of_its_formula_everywhere():
         assert np.float64(got).tobytes() == np.float64(want).tobytes(), y
         assert -0.5 * Ly <= got < 0.5 * Ly
 
+
+
+def test_near_the_radial_edge_stray_and_slide_stay_within_the_skins():
+    """A pair unlisted at the later anchor time ``T`` is at least ``R_i + R_j + s_i + s_j``
+    apart; until the sooner deadline each may stray ``α s`` and the images slide ``w (t − T)``,
+    which together must not exceed ``s_i + s_j``."""
+    L = np.zeros(6)
+    L[0], L[1], L[SH_RATE], L[SH_BAND] = 100.0, 100.0, 150.0, 3.0
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        s = rng.uniform(0.1, 3.0, 2)
+        T = rng.uniform(0.0, 10.0)
+        ends = [slide_deadline(T, 49.0, 1.0 + si, si, L) for si in s]
+        assert all(np.isfinite(ends))
+        assert SHEAR_STRAY * s.sum() + L[SH_RATE] * (min(ends) - T) <= s.sum() * (1 + 1e-12)
+    assert slide_deadline(0.0, 0.0, 2.0, 1.0, L) == math.inf  # far from the edges: none

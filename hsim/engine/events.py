@@ -11,8 +11,8 @@ by the lower particle index, then the lower code.
 import numpy as np
 from numba import njit
 
-from ..boundary import (PERIODIC, SH_BAND, SHEAR, min_image, shear_fold, shear_pair,
-                        slide_deadline, wrap)
+from ..boundary import (PERIODIC, SH_BAND, SHEAR, SHEAR_STRAY, min_image, shear_fold,
+                        shear_pair, slide_deadline, wrap)
 
 # counters[...] slots
 EVENTS, COLLISIONS, WALL_EVENTS, REFRESHES, STALE, MERGES = range(6)
@@ -133,11 +133,12 @@ def anchor_point(i, t, pos, vel, tloc, skin, lead, L, dim, bc, p):
             ahead = lead * skin[i] / np.sqrt(v2)
     if bc == SHEAR:
         # the shear flow carries a particle straight for many skins: it is anchored ahead,
-        # except where the anchor would lie in the radial band (L[SH_BAND] is at least its
-        # reach), whose particles may stray only half their skin (slide_deadline)
+        # by the fraction SHEAR_STRAY of that where the anchor would lie in the radial band
+        # (L[SH_BAND] is at least its reach), whose particles may stray only that fraction of
+        # their skin (slide_deadline)
         x = pos[i, 0] + vel[i, 0] * dt
         if ahead > 0.0 and abs(x + vel[i, 0] * ahead) > 0.5 * L[0] - 2.0 * L[SH_BAND]:
-            ahead = 0.0
+            ahead *= SHEAR_STRAY
         z = pos[i, 2] + vel[i, 2] * (dt + ahead) if dim > 2 else 0.0
         x, y, z, _ = shear_fold(x + vel[i, 0] * ahead, pos[i, 1] + vel[i, 1] * (dt + ahead), z,
                                 0.0, t, L)

@@ -248,7 +248,7 @@ def test_with_gravity_runs_ending_on_kicks_follow_the_reference_and_never_overla
     assert np.array_equal(fast.state["position"], ref.state["position"])
 
 
-@pytest.mark.parametrize("G,stop", [(None, 0.3346), (0.05, 0.5422)])
+@pytest.mark.parametrize("G,stop", [(None, 0.3336), (0.05, 0.3434)])
 def test_a_sheet_checkpointed_between_kicks_resumes_bit_for_bit(tmp_path, G, stop):
     """A sheet without and with self-gravity, stopped between two Hill kicks at a moment when a
     particle that crossed the radial boundary still has its anchor in the image it left (the
