@@ -21,7 +21,13 @@ OPEN, PERIODIC, WALLS, SHEAR = 0, 1, 2, 3
 KINDS = {"open": OPEN, "periodic": PERIODIC, "walls": WALLS, "shearing_sheet": SHEAR}
 Q_SHEAR = 1.5  # the Keplerian shear: the flow is v_y = −(3/2) Ω x
 # The sheet's kernel array: the edges (Lz = 0 for an open z), then these slots
-SH_RATE, SH_SHIFT, SH_BAND = 3, 4, 5
+SH_RATE, SH_SHIFT, SH_BAND, SH_ASPECT, SH_YREACH = 3, 4, 5, 6, 7
+# The aspect ``q`` of the region a particle may stray in before its refresh: the ellipsoid
+# ``d_x² + (d_y/q)² + d_z² ≤ s²`` about its anchor, ``q`` times as long in y, along which the
+# shear flow carries it (hsim.predict.refresh_time; hsim.engine.system._sheet_skin for the
+# measured choice). A power of two (``d_y/q`` is exact); a box
+# too short in y for it takes a smaller one (hsim.engine.system.sheet_aspect).
+SHEAR_ASPECT = 8.0
 # The fraction ``α`` of its skin that a particle near the radial boundary may stray from its
 # anchor; its anchor's image slides the rest (slide_deadline). Led ``a α s`` ahead
 # (hsim.engine.events.anchor_point, ``a`` the sheet's lead 0.9) it flies ``(1 + a) α s`` at about
@@ -102,14 +108,17 @@ def reflect_wall(i, code, vel, mass, e_wall):
 
 
 def sheet_array(Lx, Ly, Lz, omega, band):
-    """The kernel array of a shearing sheet: ``[Lx, Ly, Lz, w, S₀, b]``.
+    """The kernel array of a shearing sheet: ``[Lx, Ly, Lz, w, S₀, b, q, g]``.
 
     ``w = (3/2) Ω Lx`` is the speed at which the images across the radial boundary slide in y,
     ``S₀`` the shift of the outer image at the time origin (set by :func:`set_shift`), ``b`` the
     largest reach ``R + skin`` (the band along the radial boundary whose particles have
-    neighbours across it). ``Lz = 0`` leaves z open; ``Lz > 0`` makes it periodic.
+    neighbours across it), ``q`` the aspect of the stray region (:data:`SHEAR_ASPECT`) and ``g``
+the factor from a reach ``R + s`` to the y reach ``R + q s`` (at least, for every particle;
+:func:`hsim.engine.cells.sheet_collect`); both are 1 until the system sets them.
+``Lz = 0`` leaves z open; ``Lz > 0`` makes it periodic.
     """
-    return np.array([Lx, Ly, Lz, Q_SHEAR * omega * Lx, 0.0, band], dtype=np.float64)
+    return np.array([Lx, Ly, Lz, Q_SHEAR * omega * Lx, 0.0, band, 1.0, 1.0], dtype=np.float64)
 
 
 def set_shift(L, t_abs):
@@ -182,16 +191,21 @@ def shear_fold(x, y, z, vy, t, L):
 @njit(cache=True, _nrt=False, inline="always")
 def slide_deadline(t, ax, reach_i, skin_i, L):
     """The re-anchor deadline of a particle anchored at ``t`` with radial anchor coordinate
-    ``ax``: ``t + 2 (1 − α) skin/w`` (``α`` = :data:`SHEAR_STRAY`) if it may have neighbours
-    across the radial boundary (``|ax| > Lx/2 − reach_i − b``), else ``inf``.
+    ``ax``: ``t + 2 (1 − α) q skin/w`` (``α`` = :data:`SHEAR_STRAY`, ``q`` the aspect
+    ``L[SH_ASPECT]``) if it may have neighbours across the radial boundary
+    (``|ax| > Lx/2 − reach_i − b``), else ``inf``.
 
-    Such a particle may stray only ``α`` of its skin from its anchor (:func:`hsim.predict.
-    refresh_time`), and the image of its anchor slides ``w·(t' − t)/2 ≤ (1 − α) skin`` of the
-    rest before the deadline: two particles listed at the later of their anchor times then
-    cannot touch unlisted through a sliding image (docs/theory.md §8).
+    Such a particle may stray only ``α`` of its stray ellipsoid from its anchor
+    (:func:`hsim.predict.refresh_time`), and the image of its anchor slides (in y)
+    ``w·(t' − t)/2 ≤ (1 − α) q skin`` before the deadline. For a pair listed at the later of
+    their anchor times ``T`` the slide ``δ ≤ (1 − α) q (s_i + s_j)`` and the strays
+    ``α E(s_i + s_j)`` stay inside ``E(s_i + s_j)`` (a point of the one plus a y offset of at
+    most ``(1 − α)`` of the other's y semi-axis is a convex combination of two points of it),
+    which the list test covers: the pair cannot touch unlisted through a sliding image
+    (docs/theory.md §8).
     """
     if abs(ax) > 0.5 * L[0] - reach_i - L[SH_BAND]:
-        return t + 2.0 * (1.0 - SHEAR_STRAY) * skin_i / L[SH_RATE]
+        return t + 2.0 * (1.0 - SHEAR_STRAY) * L[SH_ASPECT] * skin_i / L[SH_RATE]
     return np.inf
 
 

@@ -7,7 +7,7 @@ fast engine and the reference engine produce bit-identical event times (docs/the
 import numpy as np
 from numba import njit
 
-from .boundary import SHEAR, SHEAR_STRAY, min_image, shear_pair
+from .boundary import SH_ASPECT, SHEAR, SHEAR_STRAY, min_image, shear_pair
 
 
 @njit(cache=True, _nrt=False)
@@ -215,8 +215,10 @@ def refresh_time(i, pos, vel, tloc, anchor, skin, L, dim, bc, slide):
     ``t = −c/(b + √D)`` so that nothing cancels; ``d`` is the displacement at ``t_local``.
 
     In the shearing sheet (``slide`` its deadlines, :func:`hsim.boundary.slide_deadline`) a
-    particle with a finite deadline may move only ``α·skin`` (``α`` =
-    :data:`hsim.boundary.SHEAR_STRAY`), and is refreshed at its deadline if that is sooner; ``d`` and ``v`` are those of the nearest image of its anchor.
+    particle strays in an ellipsoid ``q`` times as long in y (``q`` =
+    :data:`hsim.boundary.SHEAR_ASPECT` or less, ``L[SH_ASPECT]``); one with a finite deadline
+    only ``α`` of it (``α`` = :data:`hsim.boundary.SHEAR_STRAY`), and is refreshed at its
+    deadline if that is sooner; ``d`` and ``v`` are those of the nearest image of its anchor.
     """
     if bc == SHEAR:
         return _sheet_refresh_time(i, pos, vel, tloc, anchor, skin, L, dim, slide)
@@ -234,10 +236,14 @@ def refresh_time(i, pos, vel, tloc, anchor, skin, L, dim, bc, slide):
 
 @njit(cache=True, _nrt=False, inline="always")
 def _sheet_refresh_time(i, pos, vel, tloc, anchor, skin, L, dim, slide):
-    """:func:`refresh_time` in the shearing sheet."""
+    """:func:`refresh_time` in the shearing sheet: the exit from the ellipsoid
+    ``d_x² + (d_y/q)² + d_z² = s²`` (``q`` = ``L[SH_ASPECT]``, a power of two: the scaled
+    coordinates are exact), the sphere's root in ``(d_x, d_y/q, d_z)``."""
     dz = pos[i, 2] - anchor[i, 2] if dim > 2 else 0.0
     dx, dy, dz, vy = shear_pair(pos[i, 0] - anchor[i, 0], pos[i, 1] - anchor[i, 1], dz,
                                 vel[i, 1], tloc[i], L)
+    dy = dy / L[SH_ASPECT]
+    vy = vy / L[SH_ASPECT]
     vx = vel[i, 0]
     vz = vel[i, 2] if dim > 2 else 0.0
     d2 = dx * dx + dy * dy + dz * dz

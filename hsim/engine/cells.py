@@ -24,7 +24,8 @@ import functools
 import numpy as np
 from numba import njit
 
-from ..boundary import PERIODIC, SHEAR, fold_y, min_image, shear_pair, shift_at, slide_deadline
+from ..boundary import (PERIODIC, SH_ASPECT, SH_YREACH, SHEAR, fold_y, min_image, shear_pair,
+                        shift_at, slide_deadline)
 from .prefetch import prefetch_row
 from .events import advance, anchor_point
 
@@ -553,12 +554,13 @@ def sheet_collect(i, p, t, anchor, reach, L, dim, gi, gf, ccount, crow, out):
     """:func:`collect` in the shearing sheet: the cells within reach of ``p``, where across the
     radial boundary the cells are those of the image, shifted in y by ``±S(t)`` at the search
     time ``t``, and each candidate is tested at its nearest image (:func:`hsim.boundary.shear_pair`).
-    A grid too small for distinct cells is scanned whole."""
+    In y the reach is ``g`` times longer (``L[SH_YREACH]``, :func:`_sheet_test`). A grid too
+    small for distinct cells is scanned whole."""
     reach_i = reach[i]
     nx = gi[0]
     ny = gi[1]
     rx = int(np.ceil((reach_i + gf[6]) / gf[3]))
-    ry = int(np.ceil((reach_i + gf[6]) / gf[4]))
+    ry = int(np.ceil(L[SH_YREACH] * (reach_i + gf[6]) / gf[4]))
     count = 0
     if 2 * rx + 1 >= nx or 2 * ry + 1 >= ny:
         for c in range(nx * ny):
@@ -586,15 +588,26 @@ def sheet_collect(i, p, t, anchor, reach, L, dim, gi, gf, ccount, crow, out):
 
 @njit(cache=True, inline="always")
 def _sheet_test(i, c, p, t, reach_i, anchor, reach, L, dim, ccount, crow, out, count):
-    """Append the particles of cell ``c`` whose anchors' nearest image at ``t`` lies within
-    ``reach_i + reach_j`` of ``p`` (not ``i``) to ``out`` (:func:`_compact`'s spare slot)."""
+    """Append the particles of cell ``c`` (not ``i``) whose anchors' nearest image at ``t`` may
+    bring the two within contact, to ``out`` (:func:`_compact`'s spare slot).
+
+    Each particle strays in its ellipsoid ``E(s) = {d : d_x² + (d_y/q)² + d_z² ≤ s²}`` about
+    its anchor (:func:`hsim.predict.refresh_time`); the pair can touch only if the anchors'
+    separation lies in ``E(s_i + s_j) ⊕ B(R_i + R_j)``. With ``ℓ = reach_i + reach_j`` that
+    set lies in ``d_x² + (d_y/q)² + d_z² < ℓ²`` (scaled by ``1/q`` in y, the ball becomes an
+    ellipsoid inside ``B(R_i + R_j)``) and in ``|d_y| < g ℓ`` (its y extent
+    ``R_i + R_j + q (s_i + s_j)``, ``g = L[SH_YREACH]``): both are tested. Symmetric in ``i``
+    and ``j``, bit for bit (``q`` is a power of two)."""
     last = out.shape[0] - 1
-    for q in range(ccount[c]):
-        j = crow[c, q]
+    q = L[SH_ASPECT]
+    g = L[SH_YREACH]
+    for k in range(ccount[c]):
+        j = crow[c, k]
         dz = anchor[j, 2] - p[2] if dim > 2 else 0.0
         dx, dy, dz, _ = shear_pair(anchor[j, 0] - p[0], anchor[j, 1] - p[1], dz, 0.0, t, L)
         lim = reach_i + reach[j]
-        if dx * dx + dy * dy + dz * dz < lim * lim and j != i:
+        dq = dy / q
+        if dx * dx + dq * dq + dz * dz < lim * lim and abs(dy) < g * lim and j != i:
             out[min(count, last)] = j
             count += 1
     return count

@@ -11,8 +11,8 @@ by the lower particle index, then the lower code.
 import numpy as np
 from numba import njit
 
-from ..boundary import (PERIODIC, SH_BAND, SHEAR, SHEAR_STRAY, min_image, shear_fold,
-                        shear_pair, slide_deadline, wrap)
+from ..boundary import (PERIODIC, SH_ASPECT, SH_BAND, SHEAR, SHEAR_STRAY, min_image,
+                        shear_fold, shear_pair, slide_deadline, wrap)
 
 # counters[...] slots
 EVENTS, COLLISIONS, WALL_EVENTS, REFRESHES, STALE, MERGES = range(6)
@@ -121,14 +121,19 @@ def anchor_point(i, t, pos, vel, tloc, skin, lead, L, dim, bc, p):
     The refresh comes when ``i`` is ``skin_i`` from its anchor. An anchor at its position lets
     ``i`` fly ``skin_i`` before the next one; one ``a·skin_i`` ahead (``0 ≤ a < 1``) lets it fly
     ``(1 + a) skin_i`` on a straight line, and a dilute gas flies straight for about a skin.
-    ``lead = 0`` is the position, bit for bit.
+    ``lead = 0`` is the position, bit for bit. In the shearing sheet the distances are those of
+    the stray ellipsoid (``d_y`` over ``q``, :func:`hsim.predict.refresh_time`): the lead is
+    ``a`` of its extent along the velocity.
     """
     dt = t - tloc[i]
     ahead = 0.0
     if lead > 0.0:
         v2 = 0.0
         for k in range(dim):
-            v2 += vel[i, k] * vel[i, k]
+            v = vel[i, k]
+            if bc == SHEAR and k == 1:  # the stray ellipsoid's metric (hsim.predict.refresh_time)
+                v = v / L[SH_ASPECT]
+            v2 += v * v
         if v2 > 0.0:
             ahead = lead * skin[i] / np.sqrt(v2)
     if bc == SHEAR:

@@ -15,7 +15,7 @@ engine does.
 """
 import numpy as np
 
-from ..boundary import OPEN, PERIODIC, SHEAR, WALLS, sheet_max_overlap
+from ..boundary import OPEN, PERIODIC, SH_YREACH, SHEAR, WALLS, sheet_max_overlap
 from ..resolvers import USER
 from . import calendar, cells, order
 from .base import Engine
@@ -120,6 +120,9 @@ class FastEngine(Engine):
             ext = np.maximum(s.anchor.max(axis=0) - lo, cmin)
             lo = lo - margin * ext
             ext = ext * (1.0 + 2.0 * margin)
+        if s.bc == SHEAR:  # the sheet reaches g times as far in y (cells.sheet_collect)
+            cmin = np.full(s.dim, cmin)
+            cmin[1] *= s.L[SH_YREACH]
         nc = np.maximum(np.floor(ext / cmin), 1).astype(np.int64)
         if s.bc == SHEAR and s.dim > 2:
             nc[2] = 1

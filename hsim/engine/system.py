@@ -3,7 +3,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..boundary import KINDS, OPEN, PERIODIC, SH_BAND, SHEAR
+from ..boundary import (KINDS, OPEN, PERIODIC, SH_ASPECT, SH_BAND, SH_YREACH, SHEAR,
+                        SHEAR_ASPECT)
 from ..theory import mean_free_path
 from .collapse import new_state
 from .events import COUNTER_NAMES, N_ACCUM, positions_at, set_slides, sheet_states_at
@@ -96,6 +97,7 @@ class System:
         self.ids = np.arange(n) if self.ids is None else np.array(self.ids, dtype=np.int64)
         if self.bc == SHEAR:
             self.L[SH_BAND] = float(self.reach.max(initial=0.0))
+            self.L[SH_ASPECT], self.L[SH_YREACH] = sheet_aspect(self.rad, self.skin, self.L)
             if self.slide is None:  # anchored now, at time 0
                 self.slide = np.empty(n)
                 set_slides(0.0, self.anchor, self.reach, self.skin, self.L, self.slide)
@@ -144,6 +146,7 @@ class System:
         elif self.bc == SHEAR:  # the anchors' nearest images (positions at time 0)
             from ..boundary import sheet_displacements
             d = sheet_displacements(self.pos, anchor, self.L)
+            d[:, 1] /= self.L[SH_ASPECT]  # the stray ellipsoid's metric (predict.refresh_time)
         dist = np.sqrt(np.sum(d * d, axis=1))
         bad = np.flatnonzero(~(dist <= self.skin * (1.0 + 1e-9) + 1e-12 * self.rad))
         if bad.size:
@@ -293,14 +296,48 @@ def choose_lead(rad, skin, L, bc):
 
 
 def _sheet_skin(rad, L):
-    """:func:`choose_skin` for the shearing sheet: ``f`` from the surface filling of the
+    """:func:`choose_skin` for the shearing sheet: ``f`` from the surface filling ``φ`` of the
     ``Lx × Ly`` patch (the sheet's neighbours lie around it in a thin layer), ``f ≥ SKIN``,
-    within the same minimum-image margin on both edges of the patch."""
+    within the same minimum-image margin on both edges of the patch.
+
+    A particle strays in an ellipsoid ``q`` = :data:`hsim.boundary.SHEAR_ASPECT` times as long
+    in y as its skin (:func:`sheet_aspect`), and lists the anchors within about
+    ``2R(1 + f)`` in x and ``2R(1 + q f)`` in y: ``4 φ (1 + f)(1 + q f)`` of them, which ``f``
+    keeps near ``NEIGHBOURS``. Measured at N = 4000, τ = 0.25 (no gravity, 100 kicks an
+    orbit): against the round skin of ``f = 2.16``, ``q = 8`` and ``f = 0.6–0.8`` made 2.3–3×
+    fewer refreshes and ran 2× faster; ``q = 4`` or 16 and ``f`` from 0.6 to 1 were within
+    15 % of that."""
     phi = float(np.pi * np.sum(rad ** 2) / (L[0] * L[1]))
-    f = max(SKIN, (NEIGHBOURS / phi) ** 0.5 / 2.0 - 1.0) if phi > 0 else SKIN
+    q = SHEAR_ASPECT
+    f = SKIN
+    if phi > 0:  # the root of 4 φ (1 + f)(1 + q f) = NEIGHBOURS
+        c = 1.0 - NEIGHBOURS / (4.0 * phi)
+        f = max(SKIN, (-(1.0 + q) + np.sqrt((1.0 + q) ** 2 - 4.0 * q * c)) / (2.0 * q))
     rmax = rad.max()
     f = min(f, 0.9 * (min(L[0], L[1]) / 2 - 2 * rmax) / (4 * rmax))
     if f <= 0:
         raise ValueError(f"box.size: got {L[:2].tolist()}; expected both edges > {4 * rmax:g} "
                          "(twice the largest diameter) for the sheet's minimum images")
     return f * rad
+
+
+def sheet_aspect(rad, skin, L):
+    """The sheet's stray aspect ``q`` and y-reach factor ``g`` (:func:`hsim.boundary.sheet_array`).
+
+    ``q`` is :data:`hsim.boundary.SHEAR_ASPECT`, halved while a listed pair could span half the
+    box in y: its anchors lie within ``g (reach_i + reach_j)`` in y and each particle strays
+    ``q s`` from its own, and ``2 g reach_max + 2 q s_max`` must stay below ``0.9 Ly/2`` for the
+    nearest image to be the one that touches (the margin of :func:`choose_skin`; ``q = 1``
+    is its rule). ``g = max_i (R_i + q s_i)/(R_i + s_i)``, rounded up.
+    """
+    rad = np.asarray(rad, float)
+    skin = np.asarray(skin, float)
+    if rad.size == 0:
+        return 1.0, 1.0
+    reach = rad + skin
+    q = SHEAR_ASPECT
+    while True:
+        g = float(np.max((rad + q * skin) / reach)) * (1.0 + 1e-12) if np.all(reach > 0) else 1.0
+        if q <= 1.0 or 2.0 * g * reach.max() + 2.0 * q * skin.max() <= 0.45 * L[1]:
+            return q, max(g, 1.0)
+        q *= 0.5

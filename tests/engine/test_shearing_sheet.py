@@ -248,7 +248,7 @@ def test_with_gravity_runs_ending_on_kicks_follow_the_reference_and_never_overla
     assert np.array_equal(fast.state["position"], ref.state["position"])
 
 
-@pytest.mark.parametrize("G,stop", [(None, 0.3336), (0.05, 0.3434)])
+@pytest.mark.parametrize("G,stop", [(None, 0.3308), (0.05, 0.3232)])
 def test_a_sheet_checkpointed_between_kicks_resumes_bit_for_bit(tmp_path, G, stop):
     """A sheet without and with self-gravity, stopped between two Hill kicks at a moment when a
     particle that crossed the radial boundary still has its anchor in the image it left (the
@@ -282,3 +282,49 @@ def test_a_sheet_checkpointed_between_kicks_resumes_bit_for_bit(tmp_path, G, sto
         r = sim.diagnostics()
         for key in ("shear_work", "collisional_flux", "energy_dissipated"):
             assert r[key] == d[key], key
+
+
+def test_a_pair_the_list_test_leaves_out_cannot_touch_from_its_stray_ellipsoids():
+    """The sheet's list test (:func:`hsim.engine.cells._sheet_test`) keeps every pair whose
+    particles, each anywhere in its stray ellipsoid ``d_x² + (d_y/q)² + d_z² ≤ s²`` about its
+    anchor, could touch: for anchor separations it rejects, no pair of points of the two
+    ellipsoids (sampled on their surfaces, facing each other) comes within ``R_i + R_j``; and
+    it is not loose (a separation just past the contact reach in y is still listed)."""
+    from hsim.boundary import SH_ASPECT, SH_YREACH, sheet_array
+    from hsim.engine.cells import _sheet_test
+    from hsim.engine.system import sheet_aspect
+
+    rng = np.random.default_rng(11)
+    u = rng.normal(size=(4000, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    rejected = 0
+    for _ in range(300):
+        rad = rng.uniform(0.5, 2.0, 2)
+        skin = rng.uniform(0.3, 1.5) * rad
+        L = sheet_array(400.0, 400.0, 0.0, 1.0, 0.0)
+        L[SH_ASPECT], L[SH_YREACH] = sheet_aspect(rad, skin, L)
+        assert L[SH_ASPECT] == 8.0
+        q, S, Rs = L[SH_ASPECT], skin.sum(), rad.sum()
+        reach = rad + skin
+        sep = rng.uniform(-1, 1, 3) * np.array([1.0, q, 1.0]) * (Rs + S) * 1.3
+        anchor = np.array([[0.0, 0.0, 0.0], sep])
+        out = np.zeros(4, np.int64)
+        listed = _sheet_test(0, 0, anchor[0], 0.0, reach[0], anchor, reach, L, 3,
+                             np.array([1]), np.array([[1]]), out, 0)
+        e = u * S * np.array([1.0, q, 1.0])  # the surface of E(s_i) ⊕ E(s_j) = E(s_i + s_j)
+        if not listed:
+            rejected += 1
+            assert sep[0] ** 2 + (sep[1] / q) ** 2 + sep[2] ** 2 > S * S  # outside E(s_i + s_j)
+            assert np.min(np.linalg.norm(sep - e, axis=1)) >= Rs
+    assert 50 < rejected < 280
+    # along y the listed reach is at most g (reach_i + reach_j) with g ≈ (R + q s)/(R + s)
+    rad, skin = np.ones(2), np.full(2, 0.6)
+    L = sheet_array(400.0, 400.0, 0.0, 1.0, 0.0)
+    L[SH_ASPECT], L[SH_YREACH] = sheet_aspect(rad, skin, L)
+    reach = rad + skin
+    y = 2.0 + 8.0 * 1.2  # R_i + R_j + q (s_i + s_j): the farthest contact in y
+    for dy, want in ((0.999 * y, 1), (1.001 * y, 0)):
+        anchor = np.array([[0.0, 0.0, 0.0], [0.0, dy, 0.0]])
+        got = _sheet_test(0, 0, anchor[0], 0.0, reach[0], anchor, reach, L, 3, np.array([1]),
+                          np.array([[1]]), np.zeros(4, np.int64), 0)
+        assert got == want
