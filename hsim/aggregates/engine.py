@@ -23,7 +23,13 @@ spinning aggregate costs dozens of sines per radian; the same steps for each pai
 2. Narrow phase. Other pairs, in increasing order of that window's opening and only while it
    opens before the best event found so far, go to :func:`.contact.first_contact_kernel`
    (conservative advancement with a rigorous bound; exact straight lines for bodies that do not
-   spin), limited to the best time so far.
+   spin), limited to the best time so far. Through the grid a pair is also left out when its
+   window opens at or after the partner's own next event ``ev_t[j]``, and searched only up to
+   it: events are processed in time order and every processed event re-predicts its body, so
+   ``j`` is re-predicted by then and looks at the pair itself (the last re-prediction of either
+   body before a contact is made while the other's event is not earlier than the contact;
+   docs/theory.md §6). In :func:`predict_all` a body predicted early in the sweep may see
+   a partner's old event; the later of the two decides the pair with the other's new one.
 3. Periodic images. The pair is predicted with the minimum image ``D`` of the centres at the
    prediction time. Another image ``D + nL`` can only come within ``ρ_i + ρ_j`` once some
    component has ``|D_k + Δv_k τ| ≥ L_k − ρ_i − ρ_j``, i.e. not before
@@ -168,13 +174,14 @@ def bounding_radius(off, rad):
 
 
 @njit(cache=True, inline="always")
-def _pair(i, j, now, xi, X, V, rho, tloc, cnt, box, dim, bc, best, code, bma, bmb, nc,
-          cand_j, cand_tb, cand_d):
+def _pair(i, j, now, xi0, xi1, xi2, X, V, rho, tloc, cnt, box, dim, bc, best, code, bma, bmb,
+          nc, cand_j, cand_tb, cand_d, tj):
     """The broad phase of the pair ``(i, j)`` for body ``i``'s prediction at ``now``, ``i``'s
-    centre then at ``xi`` (module docstring, steps 1 and 3): a monomer pair's contact or a
-    periodic-image refresh may lower
-    ``best``, a pair of bounding spheres that opens before ``best`` becomes a candidate of the
-    narrow phase (its minimum-image separation written into the free row ``cand_d[nc]``).
+    centre then at ``(xi0, xi1, xi2)`` (module docstring, steps 1 and 3): a monomer pair's
+    contact or a periodic-image refresh may lower ``best``, a pair of bounding spheres that
+    opens before ``best`` and before ``tj`` becomes a candidate of the narrow phase (its
+    minimum-image separation written into the free row ``cand_d[nc]``). ``tj``: a time by which ``j`` is re-predicted anyway (the grid's
+    predictions: its next event, module docstring; ``inf`` over all pairs).
     Returns the updated ``(best, code, bma, bmb, nc)``."""
     dtj = now - tloc[j]
     reach = rho[i] + rho[j]
@@ -185,7 +192,8 @@ def _pair(i, j, now, xi, X, V, rho, tloc, cnt, box, dim, bc, best, code, bma, bm
     for k in range(3):
         cand_d[nc, k] = 0.0
     for k in range(dim):
-        d = image(X[j, k] + V[j, k] * dtj - xi[k], box[k], bc)
+        xk = xi0 if k == 0 else (xi1 if k == 1 else xi2)
+        d = image(X[j, k] + V[j, k] * dtj - xk, box[k], bc)
         dv = V[j, k] - V[i, k]
         cand_d[nc, k] = d
         r2 += d * d
@@ -206,7 +214,7 @@ def _pair(i, j, now, xi, X, V, rho, tloc, cnt, box, dim, bc, best, code, bma, bm
             bmb = 0
         return best, code, bma, bmb, nc
     tb = 0.0 if r2 <= reach * reach else contact_dt(r2, b, v2, reach * reach)
-    if now + tb < best:
+    if now + tb < best and now + tb < tj:
         cand_j[nc] = j
         cand_tb[nc] = tb
         nc += 1
@@ -215,12 +223,14 @@ def _pair(i, j, now, xi, X, V, rho, tloc, cnt, box, dim, bc, best, code, bma, bm
 
 @njit(cache=True, inline="always")
 def _narrow(i, now, nc, best, code, bma, bmb, X, Xu, V, q, L, I, tloc, start, cnt, pool_off,
-            pool_rad, box, params, iparams, counters, cand_j, cand_tb, cand_d, advance):
+            pool_rad, box, params, iparams, counters, cand_j, cand_tb, cand_d, ev_t, advance):
     """The narrow phase of body ``i``'s prediction (module docstring, step 2) over the ``nc``
     candidates, in increasing order of their windows' opening while that comes before ``best``.
     With ``advance`` (the grid's predictions, which leave bodies where they are) ``i`` and each
     candidate are first advanced to ``now`` for good, so that no free flight is integrated
-    twice; else ``i`` is at ``now`` already and candidates turn in copies.
+    twice, and the search of a candidate ``j`` ends at its next event ``ev_t[j]`` too (``j`` is
+    re-predicted then; module docstring); else ``i`` is at ``now`` already and candidates turn
+    in copies.
     Returns the updated ``(best, code, bma, bmb, status)``."""
     dim = iparams[I_DIM]
     bc = iparams[I_BC]
@@ -247,9 +257,10 @@ def _narrow(i, now, nc, best, code, bma, bmb, X, Xu, V, q, L, I, tloc, start, cn
             qj[3] = q[j, 3]
             free_rotate(qj, L[j], I[j], now - tloc[j], theta, dim)
             sj = start[j]
+            tmax = min(best, ev_t[j]) if advance else best
             st, dt, ma, mb, it = first_contact_kernel(
                 X[i], V[i], q[i], L[i], I[i], offi, radi, Xj, V[j], qj, L[j], I[j],
-                pool_off[sj:sj + cnt[j]], pool_rad[sj:sj + cnt[j]], best - now,
+                pool_off[sj:sj + cnt[j]], pool_rad[sj:sj + cnt[j]], tmax - now,
                 params[P_TOL], theta, dim, iparams[I_MAXITER])
             counters[C_NARROW] += 1
             counters[C_NARROW_ITERS] += it
@@ -269,12 +280,12 @@ def _narrow(i, now, nc, best, code, bma, bmb, X, Xu, V, q, L, I, tloc, start, cn
 @njit(cache=True, _nrt=True)
 def narrow_phase(i, now, nc, best, code, bma, bmb, X, Xu, V, q, L, I, tloc, start, cnt,
                  pool_off, pool_rad, box, params, iparams, counters, cand_j, cand_tb, cand_d,
-                 advance):
+                 ev_t, advance):
     """:func:`_narrow` out of line: the one part of a prediction that allocates (so that the
     predictions themselves run without reference counting)."""
     return _narrow(i, now, nc, best, code, bma, bmb, X, Xu, V, q, L, I, tloc, start, cnt,
                    pool_off, pool_rad, box, params, iparams, counters, cand_j, cand_tb, cand_d,
-                   advance)
+                   ev_t, advance)
 
 
 @njit(cache=True, inline="always")
@@ -306,14 +317,15 @@ def predict(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
     for j in range(X.shape[0]):
         if j == i or alive[j] == 0:
             continue
-        best, code, bma, bmb, nc = _pair(i, j, now, X[i], X, V, rho, tloc, cnt, box, dim, bc,
-                                         best, code, bma, bmb, nc, cand_j, cand_tb, cand_d)
+        best, code, bma, bmb, nc = _pair(i, j, now, X[i, 0], X[i, 1], X[i, 2], X, V, rho, tloc,
+                                         cnt, box, dim, bc, best, code, bma, bmb, nc, cand_j,
+                                         cand_tb, cand_d, np.inf)
     status = REACHED
     if nc > 0:
         best, code, bma, bmb, status = narrow_phase(i, now, nc, best, code, bma, bmb, X, Xu, V,
                                                     q, L, I, tloc, start, cnt, pool_off,
                                                     pool_rad, box, params, iparams, counters,
-                                                    cand_j, cand_tb, cand_d, False)
+                                                    cand_j, cand_tb, cand_d, ev_t, False)
     _store(i, best, code, bma, bmb, ver, ev_t, ev_code, ev_pver, ev_ma, ev_mb)
     return status
 
@@ -346,26 +358,39 @@ def predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ve
                   box, params, iparams, counters, cand_j, cand_tb, cand_d,
                   anc, cellof, cnext, cprev, chead, clev, gi, gf):
     """:func:`predict` through the cell grid (:mod:`.grid`): ``i`` is re-anchored (and filed
-    at its level) where it is at ``now`` but left at its local time (the narrow phase advances
-    the bodies it needs; module docstring); its event is the earliest of its contacts with the
-    bodies whose anchors lie within ``ρ_i + ρ_j + 2s``, their periodic-image refreshes and
-    its own re-prediction ``s/|V_i|`` later (before it strays a skin from its anchor; a refresh
-    event)."""
+    at its level) a skin ahead of where it is at ``now``, ``A_i = x_i + τ V_i`` with
+    ``τ = s/|V_i|``, but left at its local time (the narrow phase advances the bodies it needs;
+    module docstring); its event is the earliest of its contacts with the bodies whose anchors
+    lie within ``ρ_i + ρ_j + 2s``, their periodic-image refreshes and its own re-prediction
+    ``2τ`` later (a refresh event): the centre crosses the skin's ball along a diameter, never
+    farther than ``s`` from the anchor (:mod:`.grid`)."""
     dim = iparams[I_DIM]
     bc = iparams[I_BC]
     s = gf[G_SKIN]
-    dti = now - tloc[i]
-    for k in range(dim):  # where advance_body would put the centre, without turning the body
-        anc[i, k] = X[i, k] if dti == 0.0 else wrap_coord(X[i, k] + V[i, k] * dti, box[k], bc)
-    file_body(i, rho[i], anc[i], dim, bc, gi, gf, chead, cnext, cprev, cellof, clev)
     v2 = 0.0
     for k in range(dim):
         v2 += V[i, k] * V[i, k]
     best = np.inf
     code = NO_EVENT
+    tau = 0.0
     if v2 > 0.0:
-        best = now + SKIN_USE * s / math.sqrt(v2)
+        tau = SKIN_USE * s / math.sqrt(v2)
+        best = now + 2.0 * tau
         code = REFRESH
+    dti = now - tloc[i]
+    xi0 = 0.0
+    xi1 = 0.0
+    xi2 = 0.0
+    for k in range(dim):  # where advance_body would put the centre, without turning the body
+        x = X[i, k] if dti == 0.0 else wrap_coord(X[i, k] + V[i, k] * dti, box[k], bc)
+        anc[i, k] = x if tau == 0.0 else wrap_coord(x + V[i, k] * tau, box[k], bc)
+        if k == 0:
+            xi0 = x
+        elif k == 1:
+            xi1 = x
+        else:
+            xi2 = x
+    file_body(i, rho[i], anc[i], dim, bc, gi, gf, chead, cnext, cprev, cellof, clev)
     bma = -1
     bmb = -1
     nc = 0
@@ -402,15 +427,15 @@ def predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ve
                             lim = ri + rho[j] + s if d2 < coarse else 0.0
                             if d2 < lim * lim:
                                 best, code, bma, bmb, nc = _pair(
-                                    i, j, now, anc[i], X, V, rho, tloc, cnt, box, dim, bc, best,
-                                    code, bma, bmb, nc, cand_j, cand_tb, cand_d)
+                                    i, j, now, xi0, xi1, xi2, X, V, rho, tloc, cnt, box, dim, bc,
+                                    best, code, bma, bmb, nc, cand_j, cand_tb, cand_d, ev_t[j])
                         j = cnext[j]
     status = REACHED
     if nc > 0:
         best, code, bma, bmb, status = narrow_phase(i, now, nc, best, code, bma, bmb, X, Xu, V,
                                                     q, L, I, tloc, start, cnt, pool_off,
                                                     pool_rad, box, params, iparams, counters,
-                                                    cand_j, cand_tb, cand_d, True)
+                                                    cand_j, cand_tb, cand_d, ev_t, True)
     _store(i, best, code, bma, bmb, ver, ev_t, ev_code, ev_pver, ev_ma, ev_mb)
     return status
 

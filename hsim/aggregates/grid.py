@@ -1,9 +1,12 @@
 """A hierarchical cell grid of bodies keyed on their bounding spheres, around anchors.
 
-Each body ``i`` has an *anchor* ``A_i`` (its centre of mass when it was last predicted) and a
-*reach* ``ρ_i + s`` with one skin ``s`` for every body. A body gets a re-prediction event (which
-re-anchors it) before its centre strays ``s`` from its anchor: the centre moves on a straight
-line at ``|V_i|``, so after ``s/|V_i|`` at the latest. Two bodies whose anchors lie farther
+Each body ``i`` has an *anchor* ``A_i`` and a *reach* ``ρ_i + s`` with one skin ``s`` for every
+body. A body gets a re-prediction event (which re-anchors it) before its centre strays ``s``
+from its anchor. The centre moves on a straight line at ``|V_i|``, so the anchor is put a skin
+ahead of it, ``A_i = x_i + τ V_i`` with ``τ = s/|V_i|`` (``x_i`` the centre when it was last
+predicted): the centre then crosses the ball of radius ``s`` around ``A_i`` along a diameter
+and is re-predicted ``2τ`` later, twice as late as from an anchor at ``x_i``, for the same
+bodies per prediction (a body at rest is anchored where it is). Two bodies whose anchors lie farther
 apart than ``ρ_i + ρ_j + 2s`` (minimum image) therefore cannot touch before one of them is
 re-predicted, and a prediction looks only at the bodies whose anchors are closer (Smallenburg
 2022, arXiv:2201.01100, for the sphere engine's anchors; :mod:`hsim.engine.cells`). Nothing of

@@ -178,3 +178,31 @@ def test_radius_of_gyration_of_the_bodies():
         assert math.isclose(b["radius_of_gyration"][r], math.sqrt((d * d).sum(axis=1).mean()),
                             rel_tol=1e-9)
     assert np.all(b["radius_of_gyration"][b["n_members"] == 1] == 0.0)
+
+
+def test_a_pair_opening_after_the_partners_next_event_is_left_to_the_partner():
+    """The grid's broad phase (module docstring of hsim/aggregates/engine.py) hands a pair of
+    bounding spheres to the narrow phase only if it opens before ``tj``, the time by which the
+    partner is re-predicted anyway: a monomer at rest and a dimer (``ρ = 1``) 10 away coming at
+    unit speed open their window at ``10 − 1.5 = 8.5``."""
+    from hsim.aggregates import engine as E
+    from hsim.boundary import OPEN
+    X = np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]])
+    V = np.array([[0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+    rho = np.array([0.5, 1.0])
+    tloc = np.zeros(2)
+    cnt = np.array([1, 2])
+    box = np.ones(3)
+    found = []
+    for tj in (8.4, 8.6, np.inf):
+        cand_j = np.full(2, -1)
+        cand_tb = np.zeros(2)
+        cand_d = np.zeros((2, 3))
+        best, code, _, _, nc = E._pair(0, 1, 0.0, 0.0, 0.0, 0.0, X, V, rho, tloc, cnt, box, 3,
+                                       OPEN, np.inf, E.NO_EVENT, -1, -1, 0, cand_j, cand_tb,
+                                       cand_d, tj)
+        assert best == np.inf and code == E.NO_EVENT  # a dimer: nothing decided here
+        found.append((nc, cand_j[0], cand_tb[0]))
+    assert found[0][0] == 0
+    for nc, j, tb in found[1:]:
+        assert nc == 1 and j == 1 and math.isclose(tb, 8.5, rel_tol=1e-15)
