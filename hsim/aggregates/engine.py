@@ -463,8 +463,9 @@ def predict_all(now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
                 anc, cellof, cnext, cprev, chead, clev, gi, gf):
     """Predict every live body's event at ``now`` and heapify (dead bodies get ``inf``); with
     the grid on, the levels are laid out afresh (:func:`.grid.layout`, level 0 for the
-    smallest body) and every body is anchored at its centre now. Returns ``NARROW_STALLED`` if
-    any prediction stalled, else ``REACHED``."""
+    smallest body) and every body is filed at its centre now, then re-anchored a skin ahead by
+    its own prediction (the later of two bodies in the sweep sees both anchors as they stay).
+    Returns ``NARROW_STALLED`` if any prediction stalled, else ``REACHED``."""
     dim = iparams[I_DIM]
     bc = iparams[I_BC]
     if gi[G_ON] != 0:
