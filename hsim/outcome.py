@@ -32,7 +32,14 @@ from .laws import threshold as th
 class ParticleView:
     """The synchronised particle arrays an outcome reads (rows of the engine), and the
     constants it needs: the box ``L`` (periodic or not), the inertia factor ``q`` of
-    ``I = q m R²`` and the gravitational constant ``G`` (``None`` without gravity)."""
+    ``I = q m R²`` and the gravitational constant ``G`` (``None`` without gravity).
+
+    A rigid-body engine's view (:meth:`hsim.aggregates.bodies.BodyEngine.particles`) has a row
+    per body slot: its centre of mass, velocity, volume-equivalent radius
+    ``R = (Σ r_k^d)^{1/d}`` over its members, mass and spin, and sets ``rigid``, the bodies'
+    own ``spin_momentum`` (angular momentum about the centre of mass) and ``rotational_energy``
+    (which ``q m R² ω`` would not give for an aggregate), and ``obstacles``: every member
+    sphere as ``(position, radius, row of its body)``, which new pieces must not overlap."""
 
     pos: np.ndarray
     vel: np.ndarray
@@ -43,6 +50,10 @@ class ParticleView:
     periodic: bool
     inertia_factor: float
     G: float | None
+    rigid: bool = False
+    spin_momentum: np.ndarray | None = None
+    rotational_energy: np.ndarray | None = None
+    obstacles: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -140,35 +151,61 @@ class Products:
 
 
 @dataclass(frozen=True)
+class RigidContact:
+    """An outcome a rigid-body engine carries out with its own contact kernels
+    (:meth:`hsim.aggregates.bodies.BodyEngine.replace`): bodies ``a`` and ``b`` stick into one
+    rigid aggregate (``stick``: mass, momentum and angular momentum kept, Richardson 1995) or
+    bounce with the aggregate impulse law, normal restitution ``e`` and tangential ``e_t``
+    (``e_t = 1``: smooth); ``regime``, ``speed`` and ``angle_deg`` as in :class:`Products`."""
+
+    a: int
+    b: int
+    stick: bool
+    e: float
+    e_t: float
+    regime: int
+    speed: float
+    angle_deg: float
+
+
+@dataclass(frozen=True)
 class Fragmentation:
     """Rows ``a`` and ``b`` touch at absolute time ``time``; ``rule`` (:class:`OutcomeRule`)
-    decides what becomes of them (:func:`fragment`)."""
+    decides what becomes of them (:func:`fragment`). ``normal``: the unit normal of the
+    touching surfaces from ``a`` to ``b`` when it is not the line of centres (rigid bodies:
+    the line of centres of the two member spheres in contact)."""
 
     a: int
     b: int
     time: float
     rule: OutcomeRule
+    normal: np.ndarray | None = None
 
     def replacement(self, p):
-        """The :class:`Products` of the synchronised particles ``p`` (:class:`ParticleView`)."""
-        return fragment(self.a, self.b, p, self.rule)
+        """The :class:`Products` (or, for rigid bodies that stick or bounce, the
+        :class:`RigidContact`) of the synchronised particles ``p`` (:class:`ParticleView`)."""
+        return fragment(self.a, self.b, p, self.rule, self.normal)
 
 
-def impact_geometry(a, b, p):
+def impact_geometry(a, b, p, normal=None):
     """``(d, w, speed, b_imp)``: the separation ``x_b − x_a`` (minimum image), the relative
     velocity ``v_b − v_a``, its length and the impact parameter ``b = |d × w|/(|d||w|)`` (the
-    sine of the angle between the line of centres and the relative velocity: 0 head-on)."""
+    sine of the angle between the line of centres and the relative velocity: 0 head-on).
+    With a contact ``normal`` (rigid bodies) ``b = |n × w|/|w|``: the sine of the angle between
+    the normal of the touching member spheres and the relative velocity of the centres of
+    mass."""
     d = merging._separations(p.pos[a], p.pos[b][None, :], p.L, p.periodic)[0]
     w = p.vel[b] - p.vel[a]
     speed = float(np.sqrt(w @ w))
-    dist = float(np.sqrt(d @ d))
+    line = d if normal is None else np.asarray(normal, float)[:len(d)]
+    dist = float(np.sqrt(line @ line))
     if speed == 0.0 or dist == 0.0:
         return d, w, speed, 0.0
-    cross = merging._cross3(d[None, :], w[None, :], len(d))[0]
+    cross = merging._cross3(line[None, :], w[None, :], len(d))[0]
     return d, w, speed, min(float(np.sqrt(cross @ cross)) / (dist * speed), 1.0)
 
 
-def fragment(a, b, p, rule):
+def fragment(a, b, p, rule, normal=None):
     """The outcome of the contact of rows ``a`` and ``b`` under ``rule`` (docs/guide/collisions.md).
 
     The law (:meth:`OutcomeRule.decide`) picks the regime and the remnant masses from the
@@ -182,11 +219,18 @@ def fragment(a, b, p, rule):
     and is counted in the energy lost). Mass,
     linear momentum and total angular momentum (orbital + spin, debris included) are kept to
     round-off: the residual angular momentum is the largest remnant's spin.
+
+    Rigid bodies (``p.rigid``) are decided alike, from their masses, equivalent radii, the
+    velocities of their centres of mass and the contact ``normal``; a merger or a bounce is a
+    :class:`RigidContact` for the engine's kernels, a fragmenting impact replaces both bodies by
+    single-sphere pieces placed clear of every member sphere of every other body.
     """
-    d, w, speed, b_imp = impact_geometry(a, b, p)
+    d, w, speed, b_imp = impact_geometry(a, b, p, normal)
     angle = math.degrees(math.asin(b_imp))
     res = rule.decide(float(p.mass[a]), float(p.mass[b]), float(p.rad[a]), float(p.rad[b]),
                       speed, b_imp, p.G)
+    if p.rigid:
+        return _rigid(a, b, d, w, p, rule, res, speed, angle)
     if res.regime == laws.MERGE:
         return _merged(a, b, p, res.regime, speed, angle)
     if res.regime == laws.BOUNCE:
@@ -195,6 +239,23 @@ def fragment(a, b, p, rule):
         return _bounced(a, b, d, p, 1.0, 1.0, laws.HIT_AND_RUN, speed, angle)
     return _broken(a, b, d, w, p, rule, res, speed, angle) or _merged(a, b, p, laws.MERGE,
                                                                       speed, angle)
+
+
+def _rigid(a, b, d, w, p, rule, res, speed, angle):
+    """The outcome of a contact of rigid bodies (:func:`fragment`): a :class:`RigidContact`
+    for a merger (and for a fragmenting impact whose largest remnant finds no room) or a
+    bounce (the threshold law's ``e``, ``e_t``; a hit-and-run that leaves both whole is the
+    smooth elastic graze, ``e = 1``), else the :class:`Products` of :func:`_broken`."""
+    if res.regime == laws.BOUNCE:
+        return RigidContact(a, b, False, rule.params.e, rule.params.e_t, laws.BOUNCE, speed,
+                            angle)
+    if res.regime == laws.HIT_AND_RUN and res.m_rest == 0.0:
+        return RigidContact(a, b, False, 1.0, 1.0, laws.HIT_AND_RUN, speed, angle)
+    if res.regime != laws.MERGE:
+        products = _broken(a, b, d, w, p, rule, res, speed, angle)
+        if products is not None:
+            return products
+    return RigidContact(a, b, True, 0.0, 0.0, laws.MERGE, speed, angle)
 
 
 def _merged(a, b, p, regime, speed, angle):
@@ -253,8 +314,11 @@ def _broken(a, b, d, w, p, rule, res, speed, angle):
         pos -= p.L * np.floor(pos / p.L)
     inertia = p.inertia_factor * masses * radii ** 2
     k_before = 0.5 * float(np.sum(m * np.sum(p.vel[rows] ** 2, axis=1)))
-    k_before += 0.5 * float(np.sum(p.inertia_factor * m * p.rad[rows] ** 2
-                                   * np.sum(p.spin[rows] ** 2, axis=1)))
+    if p.rotational_energy is None:
+        k_before += 0.5 * float(np.sum(p.inertia_factor * m * p.rad[rows] ** 2
+                                       * np.sum(p.spin[rows] ** 2, axis=1)))
+    else:
+        k_before += float(np.sum(p.rotational_energy[rows]))
     k_after = 0.5 * float(np.sum(masses * np.sum(vel ** 2, axis=1)))
     k_after += 0.5 * float(np.sum(inertia * np.sum(spin ** 2, axis=1)))
     p_debris = np.zeros(3)
@@ -342,8 +406,7 @@ def _place(X, run, masses, radii, p, rows):
     """
     dim = p.pos.shape[1]
     n = len(radii)
-    others = np.setdiff1d(np.arange(len(p.pos)), rows, assume_unique=True)
-    opos, orad = p.pos[others], p.rad[others]
+    opos, orad = _obstacles(p, rows)
     alone = np.zeros(n, bool)
     alone[0] = True
     if n > 1:
@@ -359,6 +422,17 @@ def _place(X, run, masses, radii, p, rows):
     if _overlaps(X, radii[0], opos, orad, p).any():
         return None, None
     return np.zeros((n, dim)), alone
+
+
+def _obstacles(p, rows):
+    """The spheres new pieces must clear: the rows other than ``rows``, or, for rigid bodies,
+    the member spheres of every body other than ``rows``."""
+    if p.obstacles is None:
+        others = np.setdiff1d(np.arange(len(p.pos)), rows, assume_unique=True)
+        return p.pos[others], p.rad[others]
+    pos, rad, body = p.obstacles
+    keep = ~np.isin(body, rows)
+    return pos[keep], rad[keep]
 
 
 def _turned(run, attempt, dim):
@@ -413,7 +487,10 @@ def _kinematics(masses, radii, offsets, V, p, rows, rule, d, m, debris):
     r_rel = np.stack([-(m[1] / m.sum()) * d, (m[0] / m.sum()) * d])
     w_rel = p.vel[rows] - V
     L = (m[:, None] * merging._cross3(r_rel, w_rel, dim)).sum(axis=0)
-    L += ((p.inertia_factor * m * p.rad[rows] ** 2)[:, None] * p.spin[rows]).sum(axis=0)
+    if p.spin_momentum is None:
+        L += ((p.inertia_factor * m * p.rad[rows] ** 2)[:, None] * p.spin[rows]).sum(axis=0)
+    else:
+        L += p.spin_momentum[rows].sum(axis=0)
     share = (debris / float(m.sum())) * L if dim > 1 else np.zeros(3)
     # ... after: the debris' share, and Σ m_k s_k × (V + u_k) (the debris sits at X)
     L = L - share - (masses[:, None] * merging._cross3(offsets, vel, dim)).sum(axis=0)

@@ -32,7 +32,7 @@ from .disk import radius_factor
 from .engine import protocol as P
 from .errors import SimulationError
 from .scene.detection import is_hindsight
-from .scene.resolve import BODY_MODELS, resolve
+from .scene.resolve import on_bodies, resolve
 from .scene import Scene, build_particles, load_scene
 
 INTERRUPTED = "interrupted"  # the status of a run stopped by request_stop() or a signal
@@ -44,7 +44,7 @@ def engine_class(scene):
     if is_hindsight(scene):
         from .engine.hindsight import HindsightEngine
         return HindsightEngine
-    if scene.collisions.model in BODY_MODELS:
+    if on_bodies(scene):
         from .aggregates.bodies import BodyEngine
         return BodyEngine
     from .engine.spheres import SphereEngine
@@ -161,7 +161,8 @@ class Simulation:
         run_s = self.cpu_s - self._run_compile_s
         d["compile_s"] = self.compile_s
         d["collisions_per_s"] = d["collisions"] / run_s if run_s > 0 else 0.0
-        f = radius_factor(self.scene.particles.generate)
+        groups = self.scene.groups
+        f = radius_factor(groups[0].generate) if len(groups) == 1 else None
         if f is not None:  # an enlarged swarm: its collision rate is ~f² the physical one
             d["radius_factor"] = f
         return d

@@ -48,6 +48,7 @@ from hsim.leapfrog import build_kick
 
 from . import engine as E
 from .grid import G_ON, G_SKIN, MAX_LEVELS, NGF, NGI
+from .outcomes import BodyOutcomes, check_outcome_scene, pad_particles
 from .rotation import THETA_STEP
 
 MODELS = ("stick", "aggregate_bounce")
@@ -195,7 +196,7 @@ class BodyArrays:
                 self.pool_off, self.pool_sph)
 
 
-class BodyEngine:
+class BodyEngine(BodyOutcomes):
     """Rigid aggregates of one scene (module docstring).
 
     ``BodyEngine(scene, particles, checkpoint=None, *, loop=None, resolver=None,
@@ -231,7 +232,17 @@ class BodyEngine:
         self.observations = 0
         self._history = []
         ck = checkpoint
-        if ck is None:
+        outcome = sc.collisions.model == "outcome"  # hsim.aggregates.outcomes
+        if ck is None and outcome:
+            p = particles
+            n0 = len(p.position)
+            pos, vel, rad, mass, body, spin = pad_particles(p, self._outcome_capacity(sc, n0))
+            self._build(pos, vel, rad, mass, p.box_size, predict=False,
+                        cells=self._use_cells(n0))
+            self._seed_bodies(body, spin, pos, vel)
+            self._kill_padding(n0)
+            self._predict_all(0.0)
+        elif ck is None:
             p = particles
             seeded = p.body is not None or p.spin is not None
             self._build(p.position, p.velocity, p.radius, p.mass, p.box_size,
@@ -252,6 +263,8 @@ class BodyEngine:
             self._build(ck["position"], ck["velocity"], ck["radius"], ck["mass"], box,
                         predict=False, cells=cells)
             self.restore(ck)
+            if outcome:
+                self._start_outcome(ck)
             if self.momentum_scale is None:
                 self.momentum_scale = 1.0  # until the state's own is known
                 self.momentum_scale = self._momentum_reference(self.diagnostics(overlap=False))
@@ -264,6 +277,8 @@ class BodyEngine:
                                               and observe_every > 0):
             raise ValueError(f"observe_every: got {observe_every!r}; expected a positive time")
         self.observe_every = observe_every
+        if ck is None and outcome:
+            self._start_outcome(None)
         if ck is None:
             d = self.diagnostics(overlap=False)
             self.energy_initial = d["total_energy"]
@@ -296,9 +311,11 @@ class BodyEngine:
         if not (isinstance(contact_log, int) and contact_log >= 0):
             raise ValueError(f"contact_log: got {contact_log!r}; expected a count >= 0")
         c = sc.collisions
-        if c.model not in MODELS:
-            raise SceneError("collisions.model", c.model, "stick or aggregate_bounce for the "
-                             "body engine (other models run on spheres)")
+        if c.model == "outcome":
+            check_outcome_scene(sc)
+        elif c.model not in MODELS:
+            raise SceneError("collisions.model", c.model, "stick, aggregate_bounce or outcome "
+                             "for the body engine (other models run on spheres)")
         if loop not in (None, "fast"):
             raise ValueError(f"engine: got {loop!r}; expected fast (the one aggregate engine)")
         if resolver is not None:
@@ -545,7 +562,9 @@ class BodyEngine:
         iparams[E.I_ROUGH] = 0
         params[E.P_ET] = 0.0
         params[E.P_STICK_BELOW] = 0.0
-        if c.model == "stick":
+        if c.model == "outcome":
+            iparams[E.I_MODEL] = E.MODEL_OUTCOME
+        elif c.model == "stick":
             iparams[E.I_MODEL] = E.STICK
             params[E.P_STICK_BELOW] = c.stick_below or 0.0
             params[E.P_E] = 1.0 if c.e is None else c.e
@@ -701,6 +720,8 @@ class BodyEngine:
              "n_bodies": int(alive.sum()), "largest_cluster": int(a.cnt[alive].max()),
              **{name: int(cnt[k]) for k, name in enumerate(E.COUNTER_NAMES)}}
         d["collisions"] = d["contacts"]
+        self._outcome_diagnostics(d)
+        P_, Lt = d["momentum"], d["angular_momentum"]
         d["total_energy"] = d["kinetic_energy"]
         pos = None
         k = self.kick
@@ -728,8 +749,9 @@ class BodyEngine:
         if overlap:
             if pos is None:
                 pos, _ = self._members(a)
-            d["max_overlap"] = float(E.max_member_overlap(pos, self.sphere_radius, a.owner,
-                                                          a.box, self.dim, self.bc))
+            held = slice(None) if self.genealogy is None else a.owner >= 0
+            d["max_overlap"] = float(E.max_member_overlap(
+                pos[held], self.sphere_radius[held], a.owner[held], a.box, self.dim, self.bc))
         return d
 
     def summary(self, status, wall_s, cpu_s):
@@ -744,7 +766,7 @@ class BodyEngine:
         nb = d["n_bodies"]
         alive = self.a.alive != 0
         mv2 = float(np.sum(self.a.m[alive] * np.sum(self.a.V[alive] ** 2, axis=1)))
-        return {
+        s = {
             "status": status, "time": self.time, "events": d["events"],
             "collisions": coll, "wall_s": wall_s, "cpu_s": cpu_s,  # the rate: the driver's
             "energy_initial": e0, "energy_final": e1,
@@ -763,6 +785,8 @@ class BodyEngine:
             "cluster_sizes": self.cluster_sizes(), "merges": d["merges"],
             "bounces": d["bounces"], "angular_momentum_error": d["angular_momentum_error"],
         }
+        self._outcome_summary(s)
+        return s
 
     # -- advancing ---------------------------------------------------------------------------
     def start(self):
@@ -791,6 +815,8 @@ class BodyEngine:
         if st == E.INVALID:
             raise SimulationError(f"non-finite event time after "
                                   f"{int(a.counters[E.C_EVENTS])} events")
+        if st == E.OUTCOME:
+            return self._stopped()
         return P.CHUNK if st == E.BUDGET else P.REACHED
 
     def chunk_done(self, t_stop):
@@ -946,13 +972,15 @@ class BodyEngine:
             self.observe_every)
         acc.update(self.kick.state() if self.kick is not None
                    else dict.fromkeys(GRAVITY_STATE, 0.0))
-        return {
+        ck = {
             "time": float(self.time),
             "position": pos[:, :self.dim].copy(), "velocity": vel[:, :self.dim].copy(),
             "radius": self.sphere_radius.copy(), "mass": self.sphere_mass.copy(),
             "scene_yaml": self.scene.to_yaml(), "counters": counters, "accumulators": acc,
             "per_particle": pp,
         }
+        self._outcome_checkpoint(ck)
+        return ck
 
     @property
     def live_time(self):

@@ -52,7 +52,9 @@ the normal approach speed ``−u·n`` with ``u`` the contact-point relative velo
 (:func:`.rigid.merge_kernel`: ``M``, ``P`` and ``L`` conserved, the lost kinetic energy added to
 ``accum[DISSIPATED]``), or, when ``stick_below > 0`` and ``−u·n ≥ stick_below``, bounces them
 with ``e``; model ``BOUNCE`` always bounces (:func:`.contact.bounce_kernel`, the inverse-inertia
-impulse law, optionally rough with ``e_t``).
+impulse law, optionally rough with ``e_t``); model ``MODEL_OUTCOME`` (``collisions.model:
+outcome``) applies nothing and stops the loop with status ``OUTCOME`` (``report`` holds the time,
+the two bodies and their touching members), for :func:`hsim.outcome.apply`.
 
 **Angular momentum in a periodic box.** Unwrapped centres ``Xu`` are kept beside the wrapped
 ``X``. An interaction across the lattice vector ``s = (Xu_j − Xu_i) − D`` changes the unwrapped
@@ -97,10 +99,10 @@ from .rigid import merge_kernel
 from .rotation import free_rotate, quat_to_matrix, rotational_energy
 
 # statuses of run()
-REACHED, BUDGET, TOO_BIG, NARROW_STALLED, INVALID = 0, 1, 2, 3, 4
-STATUS_NAMES = ("reached", "budget", "too_big", "narrow_stalled", "invalid")
-# models
-STICK, BOUNCE = 0, 1
+REACHED, BUDGET, TOO_BIG, NARROW_STALLED, INVALID, OUTCOME = 0, 1, 2, 3, 4, 5
+STATUS_NAMES = ("reached", "budget", "too_big", "narrow_stalled", "invalid", "outcome")
+# models (OUTCOME: every approaching contact stops the loop for hsim.outcome)
+STICK, BOUNCE, MODEL_OUTCOME = 0, 1, 2
 # event codes besides a partner index >= 0
 REFRESH, NO_EVENT = -1, -2
 # params
@@ -577,6 +579,17 @@ def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
     if un >= 0.0:  # touching but not approaching (round-off of a grazing contact): nothing to do
         counters[C_UNTOUCHED] += 1
         return REACHED, i, -1
+    if iparams[I_MODEL] == MODEL_OUTCOME:  # the outcome step decides: nothing applied here
+        report[0] = t
+        report[1] = i
+        report[2] = j
+        report[3] = ev_ma[i]
+        report[4] = ev_mb[i]
+        ver[i] -= 1
+        ver[j] -= 1
+        counters[C_CONTACTS] -= 1
+        counters[C_EVENTS] -= 1
+        return OUTCOME, i, j
     stick = iparams[I_MODEL] == STICK and not (params[P_STICK_BELOW] > 0.0
                                                 and -un >= params[P_STICK_BELOW])
     if not stick:
@@ -664,7 +677,9 @@ def run(X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
         box, params, iparams, counters, accum, lcorr, report, cand_j, cand_tb, cand_d,
         anc, cellof, cnext, cprev, chead, clev, gi, gf, elog, elog_n, t_end, budget):
     """Process events in time order while they come before ``t_end`` and fewer than ``budget``
-    contacts have been resolved. Returns ``REACHED``, ``BUDGET``, ``TOO_BIG`` (a merge would
+    contacts have been resolved. Returns ``REACHED``, ``BUDGET``, ``OUTCOME`` (model
+    ``MODEL_OUTCOME``: a contact for the outcome step, nothing applied, ``report`` says which),
+    ``TOO_BIG`` (a merge would
     make a body too big for the periodic box; nothing applied, ``report`` says which),
     ``NARROW_STALLED`` (the narrow phase could not decide; ``report`` says which pair) or
     ``INVALID`` (a non-finite event time). With the grid on (:mod:`.grid`) a merged-away

@@ -178,6 +178,10 @@ class Outcome(_Section):
     leave at this multiple of their mutual escape speed) or ``ejection_speed`` (a set speed;
     needed without gravity), ``inertia_factor`` and ``max_particles`` (the most bodies a run may
     ever have, originals and pieces; default four times the initial count).
+
+    ``rigid: true`` (implied by ``particles[*].body``) runs on the rigid-body engine
+    (:mod:`hsim.aggregates.outcomes`): merging bodies stick into rigid aggregates, bouncing ones
+    take the aggregate impulse law, fragmenting ones become single-sphere pieces.
     """
 
     model: Literal["outcome"] = "outcome"
@@ -206,6 +210,8 @@ class Outcome(_Section):
         None, gt=0, le=1, description="a number in (0, 1]: q in I = q m R² (default 2/5 in 3D, "
                                       "1/2 in 2D)")
     max_particles: int | None = Field(None, ge=2, description="a whole number >= 2")
+    rigid: bool = Field(False, description="true or false: run on the rigid-body engine, "
+                                           "where merging bodies stick into rigid aggregates")
 
 
 _THRESHOLDS = ("q_bounce", "q_crater", "q_fragment")

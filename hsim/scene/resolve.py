@@ -15,6 +15,16 @@ escape criterion), which lives there and is not copied into ``collisions``.
 BODY_MODELS = ("stick", "aggregate_bounce")  # collision models run on rigid bodies
 
 
+def on_bodies(scene):
+    """Whether ``scene`` runs on the rigid-body engine: the aggregate models, and the
+    ``outcome`` model with rigid bodies (``particles[*].body``) or ``collisions.rigid``."""
+    c = scene.collisions
+    if c.model in BODY_MODELS:
+        return True
+    return c.model == "outcome" and (bool(getattr(c, "rigid", False))
+                                     or any(g.body is not None for g in scene.groups))
+
+
 def collapse_on(scene):
     """Whether the scene's collapse handling switches anything on (detection or the TC rule)."""
     cfg = scene.collapse
@@ -30,7 +40,7 @@ def resolve(scene, particles):
     :class:`~hsim.scene.Scene` (or ``scene`` itself when nothing was left open).
     """
     cfg = scene.collapse
-    if scene.collisions.model in BODY_MODELS or cfg.window is not None or not collapse_on(scene):
+    if on_bodies(scene) or cfg.window is not None or not collapse_on(scene):
         return scene
     from ..collapse import default_window  # the engine's kernels load only when needed
     window = default_window(particles.velocity, particles.radius)

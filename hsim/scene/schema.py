@@ -719,10 +719,10 @@ class Scene(_Section):
                                  "use nor change spin, so it would be ignored): spin goes with "
                                  "rough, merge, stick, aggregate_bounce or user")
             if group.body is not None:
-                if not isinstance(self.collisions, _BODY_MODELS):
+                if not isinstance(self.collisions, _BODY_MODELS + (Outcome,)):
                     raise SceneError(f"{where}.body", group.body,
                                      f"no body for collisions.model {model}: rigid bodies go "
-                                     "with stick or aggregate_bounce")
+                                     "with stick, aggregate_bounce or outcome")
                 if group.body in bodies:
                     other = self.group_key(bodies[group.body])
                     raise SceneError(f"{where}.body", group.body,
