@@ -906,7 +906,7 @@ class BodyEngine(BodyOutcomes):
                     observables={k: (self.dim,) if k == "momentum" else ()
                                  for k in self._observables()},
                     per_frame={"body": (), "body_position": (3,), "orientation": (4,),
-                               "spin": (3,)})
+                               "spin": (3,), **self._outcome_frame_layout()})
 
     def resume_output(self, path):
         """Continue the trajectory at ``path`` (its checkpoints are of this layout)."""
@@ -928,7 +928,7 @@ class BodyEngine(BodyOutcomes):
         pos, vel = self._members(a)
         return (pos[:, :self.dim], vel[:, :self.dim], obs,
                 {"body": owner, "body_position": a.X[owner], "orientation": a.q[owner],
-                 "spin": spins})
+                 "spin": spins, **self._outcome_frame(owner)})
 
     def checkpoint(self):
         """The engine's state as a checkpoint dict (:mod:`hsim.io.checkpoint`; the driver adds

@@ -306,6 +306,18 @@ class BodyOutcomes:
                                    for k, v in zip(DEBRIS_NAMES, self.debris)})
         ck["log"] = g.checkpoint_log()
 
+    def _outcome_frame_layout(self):
+        """Per-frame arrays of an ``outcome`` run: each sphere row's ``id`` (the genealogy id
+        of its body, −1 for a free row), ``mass`` and ``radius`` (0 for a free row)."""
+        return {} if self.genealogy is None else {"id": (), "mass": (), "radius": ()}
+
+    def _outcome_frame(self, owner):
+        if self.genealogy is None:
+            return {}
+        ids = np.where(owner >= 0, self.gid[np.maximum(owner, 0)], -1)
+        return {"id": ids, "mass": self.sphere_mass.copy(),
+                "radius": self.sphere_radius.copy()}
+
     def genealogy_ids(self):
         """The genealogy id of every live body slot (−1 for a free slot)."""
         return None if self.genealogy is None else self.gid.copy()

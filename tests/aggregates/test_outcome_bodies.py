@@ -1,0 +1,375 @@
+"""Collision outcomes on rigid bodies (hsim.aggregates.outcomes through hsim.outcome): every
+impact of two aggregates keeps mass, momentum and total angular momentum, places its pieces
+clear of every member sphere, merges as ``stick`` does, and a run keeps its genealogy and
+resumes bit for bit."""
+import numpy as np
+import pytest
+
+import hsim
+from hsim import laws
+from hsim.errors import SceneError
+from hsim.genealogy import family
+from hsim.outcome import (Fragmentation, OutcomeRule, ParticleView, Products, RigidContact,
+                          apply, fragment)
+from hsim.scene import load_scene
+
+KAPPA = 0.4
+
+
+# -- synthetic pairs: the outcome step called directly -------------------------------------
+def _aggregate(rng, k, r):
+    """Offsets of ``k`` spheres of radius ``r`` in a random touching chain, centred."""
+    off = [np.zeros(3)]
+    while len(off) < k:
+        u = rng.normal(size=3)
+        c = off[int(rng.integers(len(off)))] + 2.0 * r * u / np.linalg.norm(u)
+        if all(np.linalg.norm(c - o) >= 2.0 * r * (1 - 1e-12) for o in off):
+            off.append(c)
+    off = np.array(off)
+    return off - off.mean(axis=0)
+
+
+def _inertia_tensor(off, m, r):
+    J = np.zeros((3, 3))
+    for x in off:
+        J += m * (np.dot(x, x) * np.eye(3) - np.outer(x, x)) + KAPPA * m * r * r * np.eye(3)
+    return J
+
+
+def _pair_view(rng, G=1.0, speed_range=(0.3, 40.0)):
+    """Two aggregates A (row 0) and B (row 1) touching at a member pair, approaching, with
+    random spins, and a third aggregate (row 2) near the impact; the rigid-body view of them
+    and the contact normal."""
+    r = 0.5
+    m = 1.0
+    bodies = []
+    while True:
+        offA = _aggregate(rng, int(rng.integers(1, 6)), r)
+        offB = _aggregate(rng, int(rng.integers(1, 6)), r)
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        ia = int(np.argmax(offA @ n))
+        ib = int(np.argmin(offB @ n))
+        XA = np.zeros(3)
+        XB = offA[ia] + 2.0 * r * n - offB[ib]
+        xa, xb = XA + offA, XB + offB
+        gaps = np.linalg.norm(xa[:, None] - xb[None], axis=2)
+        gaps[ia, ib] = np.inf
+        if gaps.min() < 2.0 * r:
+            continue
+        offC = _aggregate(rng, 3, r)
+        XC = (XA + XB) / 2 + rng.normal(size=3) * 2.0 + 6.0 * np.cross(n, rng.normal(size=3))
+        xc = XC + offC
+        allx = np.vstack([xa, xb])
+        if np.linalg.norm(xc[:, None] - allx[None], axis=2).min() < 2.0 * r:
+            continue
+        break
+    for X, off in ((XA, offA), (XB, offB), (XC, offC)):
+        bodies.append((X, off))
+    M = np.array([m * len(off) for _, off in bodies])
+    vesc = np.sqrt(2 * G * (M[0] + M[1]) / (2.0 * r * (len(offA) + len(offB)) ** (1 / 3)))
+    speed = vesc * np.exp(rng.uniform(*np.log(speed_range)))
+    w = -n + rng.uniform(-1, 1) * np.cross(n, rng.normal(size=3))  # approaching
+    w *= speed / np.linalg.norm(w)
+    V = np.array([rng.normal(size=3) * 0.1, rng.normal(size=3) * 0.1, rng.normal(size=3) * 0.1])
+    V[1] = V[0] + w
+    L = rng.normal(size=(3, 3)) * 0.3
+    pos = np.array([b[0] for b in bodies])
+    rad = np.array([r * len(off) ** (1 / 3) for _, off in bodies])
+    spin = np.zeros((3, 3))
+    rot = np.zeros(3)
+    for k, (_, off) in enumerate(bodies):
+        J = _inertia_tensor(off, m, r)
+        spin[k] = np.linalg.solve(J, L[k])
+        rot[k] = 0.5 * L[k] @ spin[k]
+    members = np.vstack([X + off for X, off in bodies])
+    owner = np.concatenate([[k] * len(off) for k, (_, off) in enumerate(bodies)])
+    view = ParticleView(pos, V, rad, M, spin, np.ones(3), False, KAPPA, G, rigid=True,
+                        spin_momentum=L, rotational_energy=rot,
+                        obstacles=(members, np.full(len(members), r), owner))
+    return view, n
+
+
+def _rule(law):
+    from hsim.scene.collisions import Outcome
+    if law == "threshold":
+        c = Outcome(law="threshold", q_bounce=0.5, q_crater=2.0, q_fragment=8.0, e=0.6, e_t=0.8,
+                    min_fragment_mass=0.05, ejection_speed=0.5)
+    else:
+        c = Outcome(law="leinhardt_stewart", min_fragment_mass=0.05, rho1=1.9)
+    return OutcomeRule.from_scene(c)
+
+
+def _check_products(p, r):
+    rows = [0, 1]
+    M0 = p.mass[rows].sum()
+    P0 = (p.mass[rows, None] * p.vel[rows]).sum(axis=0)
+    L0 = (p.mass[rows, None] * np.cross(p.pos[rows], p.vel[rows])).sum(axis=0)
+    L0 = L0 + p.spin_momentum[rows].sum(axis=0)
+    M1 = r.mass.sum() + r.debris_mass
+    P1 = (r.mass[:, None] * r.velocity).sum(axis=0) + r.debris_momentum
+    L1 = ((r.mass[:, None] * np.cross(r.position, r.velocity)).sum(axis=0)
+          + ((KAPPA * r.mass * r.radius ** 2)[:, None] * r.spin).sum(axis=0)
+          + r.debris_angular_momentum)
+    assert abs(M1 - M0) <= 1e-14 * M0
+    scale_p = np.sum(p.mass[rows] * np.linalg.norm(p.vel[rows], axis=1))
+    np.testing.assert_allclose(P1, P0, rtol=0, atol=1e-13 * scale_p)
+    scale_l = (np.sum(p.mass[rows] * np.linalg.norm(np.cross(p.pos[rows], p.vel[rows]), axis=1))
+               + np.sum(np.linalg.norm(p.spin_momentum[rows], axis=1)) + scale_p)
+    np.testing.assert_allclose(L1, L0, rtol=0, atol=1e-13 * scale_l)
+    pos, rad, owner = p.obstacles
+    others = ~np.isin(owner, rows)
+    d = np.linalg.norm(r.position[:, None] - pos[others][None], axis=2)
+    assert np.all(d >= r.radius[:, None] + rad[others][None])  # no piece overlaps another body
+    dd = np.linalg.norm(r.position[:, None] - r.position[None], axis=2)
+    np.fill_diagonal(dd, np.inf)
+    assert np.all(dd >= r.radius[:, None] + r.radius[None])  # nor another piece
+
+
+@pytest.mark.parametrize("law", ["leinhardt_stewart", "threshold"])
+def test_thousands_of_impacts_of_aggregates_conserve_and_place_pieces_clear(law):
+    rng = np.random.default_rng(7 if law == "threshold" else 8)
+    rule = _rule(law)
+    seen = set()
+    for _ in range(1500):
+        p, n = _pair_view(rng)
+        r = fragment(0, 1, p, rule, n)
+        seen.add(int(r.regime))
+        if isinstance(r, Products):
+            assert not r.keeps_ids and len(r.mass) >= 1
+            _check_products(p, r)
+        else:
+            assert isinstance(r, RigidContact) and (r.a, r.b) == (0, 1)
+            assert r.stick == (r.regime == laws.MERGE)
+    want = ({laws.MERGE, laws.BOUNCE, laws.CRATER, laws.FRAGMENT} if law == "threshold" else
+            {laws.MERGE, laws.PARTIAL_ACCRETION, laws.HIT_AND_RUN, laws.EROSION,
+             laws.SUPERCATASTROPHIC})
+    assert want <= seen, seen
+
+
+def test_the_impact_angle_of_bodies_is_that_of_the_contact_normal():
+    """Head-on along the members' normal is 0°, whatever the line of the centres of mass."""
+    rng = np.random.default_rng(3)
+    p, n = _pair_view(rng)
+    vel = p.vel.copy()
+    vel[1] = vel[0] - 2.0 * n
+    q = ParticleView(p.pos, vel, p.rad, p.mass, p.spin, p.L, False, KAPPA, 1.0, rigid=True,
+                     spin_momentum=p.spin_momentum, rotational_energy=p.rotational_energy,
+                     obstacles=p.obstacles)
+    r = fragment(0, 1, q, _rule("threshold"), n)
+    assert r.angle_deg == pytest.approx(0.0, abs=1e-6)
+
+
+# -- runs on the body engine ---------------------------------------------------------------
+def swarm(seed=1, nb=14, law="threshold", until=20.0, **extra):
+    """``nb`` small aggregates (1–3 touching spheres) falling together in an open box."""
+    rng = np.random.default_rng(seed)
+    side = 12.0
+    centres = []
+    while len(centres) < nb:
+        c = rng.uniform(1.5, side - 1.5, 3)
+        if all(np.linalg.norm(c - o) > 2.6 for o in centres):
+            centres.append(c)
+    groups = []
+    for k, c in enumerate(centres):
+        n = int(rng.integers(1, 4))
+        vel = -0.25 * (c - side / 2) + rng.normal(0, 0.2, 3)
+        groups.append({"position": [list(c + [0.5 * i, 0.0, 0.0]) for i in range(n)],
+                       "velocity": [list(vel)] * n, "radius": 0.25, "body": k})
+    coll = {"model": "outcome", "law": "threshold", "q_bounce": 0.005, "q_crater": 0.03,
+            "q_fragment": 0.3, "min_fragment_mass": 0.05, "ejection_speed": 0.3, "e": 0.5,
+            "e_t": 1.0, **extra}
+    return {"dimension": 3, "particles": groups, "collisions": coll, "run": {"until": until}}
+
+
+def _invariants(sim):
+    d = sim.diagnostics()
+    return d, d["momentum"], d["angular_momentum"]
+
+
+def test_a_swarm_of_bodies_runs_on_the_body_engine_and_conserves():
+    sim = hsim.Simulation(swarm())
+    assert type(sim.engine).__name__ == "BodyEngine"
+    d0, p0, l0 = _invariants(sim)
+    e0 = d0["total_energy"]
+    assert sim.run(until=20.0) == "completed"
+    d, p1, l1 = _invariants(sim)
+    g = sim.engine.genealogy
+    regimes = set(g.table()["regime"][:g.n_events].astype(int))
+    assert {laws.MERGE, laws.BOUNCE} <= regimes and regimes & {laws.CRATER, laws.FRAGMENT}
+    assert d["max_overlap"] == 0.0
+    scale = sim.engine.momentum_scale
+    np.testing.assert_allclose(p1, p0, rtol=0, atol=1e-13 * scale)
+    assert d["angular_momentum_error"] < 1e-13
+    assert abs(d["total_energy"] + d["energy_dissipated"] - e0) < 1e-12 * e0
+    assert d["debris_mass"] > 0 or g.n_events > g.bounces
+
+
+def test_genealogy_of_a_body_run_gives_each_family_its_initial_mass_and_momentum():
+    sc = swarm()
+    sim = hsim.Simulation(sc)
+    groups = load_scene(sc).groups
+    m0 = np.array([0.0] * len(groups))
+    p0 = np.zeros((len(groups), 3))
+    l0 = np.zeros((len(groups), 3))
+    st = sim.state
+    b0 = sim.engine.bodies
+    for k, slot in enumerate(b0["id"]):  # initial ids 0.. are the bodies in slot order
+        rows = st["body"] == slot
+        m0[k] = st["mass"][rows].sum()
+        p0[k] = (st["mass"][rows, None] * st["velocity"][rows]).sum(axis=0)
+        l0[k] = (st["mass"][rows, None] * np.cross(st["position"][rows],
+                                                    st["velocity"][rows])).sum(axis=0)
+    sim.run(until=20.0)
+    g = sim.engine.genealogy
+    assert g.n_events > 5
+    b = sim.engine.bodies
+    gid = sim.engine.genealogy_ids()[b["id"]]
+    for ids, events in _components(g):
+        orig = [i for i in ids if g.born[i] == -1]
+        here = np.isin(gid, ids)
+        ev = g.events[events]
+        mass = b["mass"][here].sum() + ev[:, 4].sum()
+        mom = (b["mass"][here, None] * b["velocity"][here]).sum(axis=0) + ev[:, 5:8].sum(0)
+        ang = ((b["mass"][here, None] * np.cross(b["position"][here], b["velocity"][here]))
+               .sum(axis=0) + b["angular_momentum"][here].sum(axis=0) + ev[:, 8:11].sum(0))
+        assert mass == pytest.approx(m0[orig].sum(), rel=1e-13)
+        assert np.allclose(g.birth_mass[orig], m0[orig], rtol=1e-15)
+        np.testing.assert_allclose(mom, p0[orig].sum(axis=0), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ang, l0[orig].sum(axis=0), rtol=0, atol=1e-11)
+
+
+def _components(g):
+    """The ids linked by events (a bounce links its two bodies too: they trade momentum),
+    with their events: ``[(ids, events)]``."""
+    root = list(range(g.next_id))
+
+    def find(i):
+        while root[i] != i:
+            root[i] = root[root[i]]
+            i = root[i]
+        return i
+
+    for k in range(g.n_events):
+        ids = np.concatenate([g.parents(k), g.children(k)])
+        for i in ids[1:]:
+            root[find(int(i))] = find(int(ids[0]))
+    groups = {}
+    for i in range(g.next_id):
+        groups.setdefault(find(i), []).append(i)
+    out = []
+    for ids in groups.values():
+        events = sorted({int(k) for k in range(g.n_events)
+                         if np.isin(np.concatenate([g.parents(k), g.children(k)]), ids).any()})
+        out.append((ids, events))
+    return out
+
+
+def _same(a, b):
+    for k in ("position", "velocity", "body", "mass", "radius"):
+        np.testing.assert_array_equal(a.state[k], b.state[k])
+    ea, eb = a.engine, b.engine
+    np.testing.assert_array_equal(ea.genealogy.events[:ea.genealogy.n_events],
+                                  eb.genealogy.events[:eb.genealogy.n_events])
+    np.testing.assert_array_equal(ea.genealogy_ids(), eb.genealogy_ids())
+    np.testing.assert_array_equal(ea.debris, eb.debris)
+    for k in ("energy_dissipated", "contacts", "merges", "bounces"):
+        assert ea.diagnostics()[k] == eb.diagnostics()[k], k
+
+
+def test_a_body_run_resumed_from_a_checkpoint_ends_in_the_bits_of_the_whole_run(tmp_path):
+    whole = hsim.Simulation(swarm())
+    whole.run(until=20.0)
+    part = hsim.Simulation(swarm())
+    part.run(until=4.0)
+    assert 0 < part.engine.genealogy.n_events < whole.engine.genealogy.n_events
+    path = tmp_path / "part.ckpt"
+    part.save_checkpoint(path)
+    resumed = hsim.Simulation.from_checkpoint(path)
+    part.run(until=20.0)  # the run continued from the same stop, for the same syncs
+    resumed.run(until=20.0)
+    _same(part, resumed)
+
+
+def test_a_body_run_with_a_trajectory_resumes_bit_for_bit(tmp_path):
+    sc = swarm(until=12.0)
+    sc["output"] = {"path": str(tmp_path / "whole.h5"), "every": 1.0, "checkpoint_every": 2.0}
+    whole = hsim.Simulation(sc)
+    whole.attach_output()
+    whole.run(until=12.0)
+    whole.close()
+    sc["output"]["path"] = str(tmp_path / "part.h5")
+    part = hsim.Simulation(sc)
+    part.attach_output()
+    part.run(until=4.0)
+    part.close()
+    resumed = hsim.Simulation.from_checkpoint(tmp_path / "part.h5")
+    resumed.attach_output(tmp_path / "part.h5", resume=True)
+    resumed.run(until=12.0)
+    resumed.close()
+    assert whole.engine.genealogy.n_events > 3
+    _same(whole, resumed)
+
+
+def _two_rods(model):
+    """A rod of three spheres hit end-on, slowly, by a rod of two."""
+    groups = [{"position": [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]],
+               "velocity": [[0.0, 0.0, 0.0]] * 3, "radius": 0.5, "body": 0},
+              {"position": [[2.3, 1.9, 0.2], [3.3, 1.9, 0.2]],
+               "velocity": [[-0.05, -0.2, 0.01]] * 2, "radius": 0.5, "body": 1}]
+    coll = ({"model": "stick"} if model == "stick" else
+            {"model": "outcome", "law": "threshold", "q_bounce": 1.0, "q_crater": 2.0,
+             "q_fragment": 3.0, "min_fragment_mass": 0.1, "ejection_speed": 0.3})
+    return hsim.Simulation({"dimension": 3, "particles": groups, "collisions": coll,
+                            "run": {"until": 20.0}})
+
+
+def test_the_merge_regime_on_bodies_gives_the_aggregate_stick_gives():
+    stick, outc = _two_rods("stick"), _two_rods("outcome")
+    stick.run(until=8.0)  # they touch once, near t = 4.6
+    outc.run(until=8.0)
+    assert stick.engine.n_bodies == 1 == outc.engine.n_bodies
+    assert stick.engine.counts() == outc.engine.counts() == {"events": 1, "collisions": 1}
+    bs, bo = stick.engine.bodies, outc.engine.bodies
+    for k in ("position", "velocity", "quaternion", "angular_momentum", "inertia", "mass",
+              "bounding_radius"):
+        np.testing.assert_array_equal(bs[k], bo[k], err_msg=k)
+    n = stick.engine.n
+    np.testing.assert_array_equal(stick.state["position"], outc.state["position"][:n])
+    assert (stick.diagnostics()["energy_dissipated"]
+            == outc.diagnostics()["energy_dissipated"] > 0)
+    g = outc.engine.genealogy
+    assert g.n_events == 1 and int(g.events[0, 1]) == laws.MERGE
+    assert sorted(g.parents(0).tolist()) == [0, 1] and g.children(0).tolist() == [2]
+
+
+def test_the_outcome_step_on_the_body_engine_is_the_one_apply():
+    """``hsim.outcome.apply`` drives the body engine as it drives spheres."""
+    sim = _two_rods("outcome")
+    eng = sim.engine
+    status = eng.advance(np.inf, 10)
+    assert status == "outcome"
+    o = eng.outcome()
+    assert isinstance(o, Fragmentation) and o.normal is not None
+    apply(eng, o)
+    assert eng.n_bodies == 1 and eng.outcome() is None
+
+
+@pytest.mark.parametrize("change, key", [
+    ({"box": {"kind": "periodic", "size": [20.0, 20.0, 20.0]}}, "box.kind"),
+    ({"gravity": {"G": 1.0, "dt": 0.01}}, "gravity"),
+])
+def test_scenes_the_body_engine_cannot_run_with_outcomes_are_refused(change, key):
+    sc = swarm(nb=3)
+    sc.update(change)
+    with pytest.raises(SceneError) as err:
+        hsim.Simulation(sc)
+    assert err.value.path == key
+
+
+def test_a_body_in_a_scene_of_another_model_is_refused():
+    sc = swarm(nb=2)
+    sc["collisions"] = {"model": "restitution", "e": 0.5}
+    with pytest.raises(SceneError) as err:
+        hsim.Simulation(sc)
+    assert err.value.path.endswith(".body")
