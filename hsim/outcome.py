@@ -15,6 +15,12 @@ Two outcome classes: the perfect merger (:class:`Merger`, the ``merge`` model; R
 al. 2000) and the outcome chosen by a collision law (:class:`Fragmentation`, the ``outcome``
 model: :mod:`hsim.laws`), whose :class:`Products` may merge, bounce, or replace the pair by a
 largest remnant, a second remnant and fragments, with the rest in a debris reservoir.
+
+Rigid bodies go through the same steps (:mod:`hsim.aggregates.outcomes`): the engine's view
+(``rigid``) has a row per body, the law decides from the bodies' masses, centre-of-mass
+velocities, volume-equivalent radii and the contact normal of their touching members, and a
+merger or a bounce comes back as a :class:`RigidContact` that the engine resolves with its
+rigid-body kernels, a fragmenting impact as :class:`Products` of single-sphere pieces.
 """
 import math
 from dataclasses import dataclass, field

@@ -330,10 +330,10 @@ def test_an_older_checkpoint_with_the_events_among_the_per_particle_arrays_loads
     same_run(a, b)
 
 
-def test_outcomes_are_refused_for_rigid_bodies_by_key():
-    """The rigid-body engine sticks and bounces inside its compiled loop, not through the
-    outcome step: a rigid body in an outcome scene, or a body run switched to outcomes, is
-    refused naming the key."""
+def test_a_body_run_does_not_switch_to_outcomes_mid_run():
+    """An outcome scene with a rigid body runs on the body engine (tests/aggregates/
+    test_outcome_bodies.py); a body run of another model cannot switch to outcomes (its
+    genealogy would have no start), refused naming the key."""
     from hsim.errors import SceneError
     outcome = {"model": "outcome", "law": "threshold", "q_bounce": 0.01, "q_crater": 0.1,
                "q_fragment": 1.0, "min_fragment_mass": 0.01, "ejection_speed": 0.1}
@@ -342,16 +342,11 @@ def test_outcomes_are_refused_for_rigid_bodies_by_key():
     lone = {"position": [[4, 0, 0]], "velocity": [[-1, 0, 0]], "radius": 0.5, "mass": 1.0}
     sc = {"dimension": 3, "particles": [pair, lone], "collisions": outcome,
           "run": {"until": 1.0}}
-    with pytest.raises(SceneError) as err:
-        hsim.Simulation(sc)
-    assert err.value.path == "particles[0].body" and "outcome" in str(err.value)
-    sc["collisions"] = {"model": "stick"}
-    sim = hsim.Simulation(sc)
-    with pytest.raises(SceneError) as err:  # the scene's rigid body is named again
-        sim.engine.set_collisions(outcome)
-    assert err.value.path == "particles[0].body" and "outcome" in str(err.value)
-    sc["particles"] = [dict(pair, body=None), lone]  # monomers only: the model is named
-    sim = hsim.Simulation(sc)
-    with pytest.raises(SceneError) as err:
-        sim.engine.set_collisions(outcome)
-    assert err.value.path == "collisions.model"
+    assert type(hsim.Simulation(sc).engine).__name__ == "BodyEngine"
+    for groups in ([pair, lone], [dict(pair, body=None), lone]):
+        sc["particles"] = groups
+        sc["collisions"] = {"model": "stick"}
+        sim = hsim.Simulation(sc)
+        with pytest.raises(SceneError) as err:
+            sim.engine.set_collisions(outcome)
+        assert err.value.path == "collisions.model"

@@ -31,7 +31,7 @@ def active_components(scene: Scene) -> dict[str, str]:
         "particles": _describe_groups(scene),
         "boundary": _describe_boundary(box),
         "walls": f"on (e={box.e:g})" if box.kind == "walls" else "off",
-        "collisions": _describe_collisions(scene.collisions),
+        "collisions": _describe_collisions(scene.collisions) + _on_bodies_text(scene),
         "collapse": _describe_collapse(scene.collapse),
         "gravity": _describe_gravity(scene.gravity),
         "spin": _describe_spin(scene),
@@ -183,15 +183,23 @@ def _describe_collisions(collisions: Elastic | Restitution | Rough | UserCollisi
     return "elastic"
 
 
+def _on_bodies_text(scene: Scene) -> str:
+    """The outcome model on rigid bodies says so (:func:`hsim.scene.resolve.on_bodies`)."""
+    from .resolve import on_bodies
+    if isinstance(scene.collisions, Outcome) and on_bodies(scene):
+        return " (rigid bodies, body engine: merging bodies stick into aggregates)"
+    return ""
+
+
 def _describe_spin(scene: Scene) -> str:
     collisions = scene.collisions
     given = any(g.spin is not None for g in scene.groups)
     bodies = sum(g.body is not None for g in scene.groups)
-    if isinstance(collisions, (Rough, Merge, Outcome)):
+    if isinstance(collisions, (Rough, Merge, Outcome)) and not _on_bodies_text(scene):
         initial = ", initial spins from particles.spin" if given else ""
         return (f"on (N x 3 angular velocities, I = {collisions.inertia_factor:g} m R²"
                 f"{initial})")
-    if isinstance(collisions, (Stick, AggregateBounce)):
+    if isinstance(collisions, (Stick, AggregateBounce, Outcome)):
         named = f"{bodies} initial {'body' if bodies == 1 else 'bodies'} from particles.body"
         initial = f", {named}" if bodies else ""
         initial += ", initial spins from particles.spin" if given else ""

@@ -161,25 +161,32 @@ def test_the_impact_angle_of_bodies_is_that_of_the_contact_normal():
 
 
 # -- runs on the body engine ---------------------------------------------------------------
-def swarm(seed=1, nb=14, law="threshold", until=20.0, **extra):
-    """``nb`` small aggregates (1–3 touching spheres) falling together in an open box."""
+def swarm(seed=1, nb=14, until=20.0, dim=3, rods=True, **extra):
+    """``nb`` small aggregates (1–3 touching spheres; monomers with ``rods=False``) falling
+    together in an open box."""
     rng = np.random.default_rng(seed)
-    side = 12.0
+    side = 12.0 if dim == 3 else 16.0
     centres = []
     while len(centres) < nb:
-        c = rng.uniform(1.5, side - 1.5, 3)
+        c = rng.uniform(1.5, side - 1.5, dim)
         if all(np.linalg.norm(c - o) > 2.6 for o in centres):
             centres.append(c)
     groups = []
+    step = np.zeros(dim)
+    step[0] = 0.5
     for k, c in enumerate(centres):
-        n = int(rng.integers(1, 4))
-        vel = -0.25 * (c - side / 2) + rng.normal(0, 0.2, 3)
-        groups.append({"position": [list(c + [0.5 * i, 0.0, 0.0]) for i in range(n)],
-                       "velocity": [list(vel)] * n, "radius": 0.25, "body": k})
+        n = int(rng.integers(1, 4)) if rods else 1
+        vel = -0.25 * (c - side / 2) + rng.normal(0, 0.2, dim)
+        groups.append({"position": [list(c + i * step) for i in range(n)],
+                       "velocity": [list(vel)] * n, "radius": 0.25})
+        if rods:
+            groups[-1]["body"] = k
     coll = {"model": "outcome", "law": "threshold", "q_bounce": 0.005, "q_crater": 0.03,
             "q_fragment": 0.3, "min_fragment_mass": 0.05, "ejection_speed": 0.3, "e": 0.5,
             "e_t": 1.0, **extra}
-    return {"dimension": 3, "particles": groups, "collisions": coll, "run": {"until": until}}
+    if not rods:
+        coll["rigid"] = True
+    return {"dimension": dim, "particles": groups, "collisions": coll, "run": {"until": until}}
 
 
 def _invariants(sim):
@@ -187,8 +194,13 @@ def _invariants(sim):
     return d, d["momentum"], d["angular_momentum"]
 
 
-def test_a_swarm_of_bodies_runs_on_the_body_engine_and_conserves():
-    sim = hsim.Simulation(swarm())
+@pytest.mark.parametrize("kind", ["rods", "monomers", "2d"])
+def test_a_swarm_of_bodies_runs_on_the_body_engine_and_conserves(kind):
+    # monomers: slow enough that they merge and bounce (the thresholds 0.2, 0.4, 2 give
+    # 8 mergers and 4 bounces in this swarm)
+    slow = dict(nb=18, q_bounce=0.2, q_crater=0.4, q_fragment=2.0) if kind == "monomers" else {}
+    sim = hsim.Simulation(swarm(dim=2 if kind == "2d" else 3, rods=kind != "monomers",
+                                **(slow or dict(nb=16 if kind == "2d" else 14))))
     assert type(sim.engine).__name__ == "BodyEngine"
     d0, p0, l0 = _invariants(sim)
     e0 = d0["total_energy"]
@@ -196,13 +208,19 @@ def test_a_swarm_of_bodies_runs_on_the_body_engine_and_conserves():
     d, p1, l1 = _invariants(sim)
     g = sim.engine.genealogy
     regimes = set(g.table()["regime"][:g.n_events].astype(int))
-    assert {laws.MERGE, laws.BOUNCE} <= regimes and regimes & {laws.CRATER, laws.FRAGMENT}
+    if kind == "rods":
+        assert {laws.MERGE, laws.BOUNCE} <= regimes and regimes & {laws.CRATER, laws.FRAGMENT}
+    elif kind == "2d":
+        assert laws.MERGE in regimes and regimes & {laws.CRATER, laws.FRAGMENT}
+    else:
+        assert {laws.MERGE, laws.BOUNCE} <= regimes
     assert d["max_overlap"] == 0.0
     scale = sim.engine.momentum_scale
     np.testing.assert_allclose(p1, p0, rtol=0, atol=1e-13 * scale)
     assert d["angular_momentum_error"] < 1e-13
     assert abs(d["total_energy"] + d["energy_dissipated"] - e0) < 1e-12 * e0
-    assert d["debris_mass"] > 0 or g.n_events > g.bounces
+    if kind == "monomers":  # merged monomers are rigid aggregates now
+        assert sim.engine.bodies["n_members"].max() > 1
 
 
 def test_genealogy_of_a_body_run_gives_each_family_its_initial_mass_and_momentum():
