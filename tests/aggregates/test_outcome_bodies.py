@@ -391,3 +391,16 @@ def test_a_body_in_a_scene_of_another_model_is_refused():
     with pytest.raises(SceneError) as err:
         hsim.Simulation(sc)
     assert err.value.path.endswith(".body")
+
+
+def test_the_cell_grid_finds_the_outcomes_all_pairs_find():
+    """The grid is laid out afresh after every outcome: the same impacts, in the same order."""
+    runs = []
+    for bp in ("all_pairs", "cells"):
+        sim = hsim.Simulation(swarm(), broad_phase=bp)
+        sim.run(until=20.0)
+        assert sim.engine.cells == (bp == "cells") and sim.diagnostics()["max_overlap"] == 0.0
+        g = sim.engine.genealogy
+        runs.append(g.events[:g.n_events, :2])
+    assert len(runs[0]) > 5
+    np.testing.assert_allclose(runs[1], runs[0], rtol=1e-9)  # times (round-off) and regimes

@@ -325,7 +325,7 @@ BAD_GROUPS = [
     ("body a string", second(body="rock"), 2, STICK, "particles[1].body", "rock",
      "a whole number >= 0"),
     ("body for a sphere model", second(body=1), 2, ROUGH, "particles[1].body", 1,
-     "no body for collisions.model rough: rigid bodies go with stick or aggregate_bounce"),
+     "no body for collisions.model rough: rigid bodies go with stick, aggregate_bounce or outcome"),
     ("two groups with one body id", [dict(PAIR_2D, body=4), dict(second()[1], body=4)], 2,
      STICK, "particles[1].body", 4, "a body id no other group has (particles[0] has 4)"),
     ("no groups", [], 2, None, "particles", [], "a list of at least one group"),
