@@ -158,8 +158,11 @@ class SphereEngine:
         self.n_initial = len(pos) if ckpt is None else len(ckpt["position"])
         if sc.box.kind == "shearing_sheet":
             box, pos, vel = _sheet_box(sc, pos, vel, ckpt is None)
+        bulk = None  # a resumed run keeps its skin: its checkpoint's, or none (older files)
+        if ckpt is not None:
+            bulk = float(ckpt["accumulators"].get("bulk_skin", 0.0))
         system = System.from_particles(sc.dimension, sc.box.kind, box, pos, vel, rad, mass,
-                                       e_wall=e_wall, spin=spin)
+                                       e_wall=e_wall, spin=spin, bulk_skin=bulk)
         if ids is not None:
             system.ids[:] = ids
         if ckpt is not None and system.bc == SHEAR:  # before the anchors are checked against
@@ -629,7 +632,7 @@ class SphereEngine:
         new = System(dim=s.dim, bc=s.bc, L=s.L, pos=s.pos[keep], vel=s.vel[keep],
                      rad=s.rad[keep], mass=s.mass[keep], e_wall=s.e_wall, spin=s.spin[keep],
                      ncoll=s.ncoll[keep], cstate=cstate, cint=cint, ids=s.ids[keep],
-                     counters=s.counters, accum=s.accum)
+                     counters=s.counters, accum=s.accum, bulk_skin=s.bulk_skin)
         self._take_system(new)
 
     def _replace_products(self, r):
@@ -674,7 +677,8 @@ class SphereEngine:
                      spin=cat([s.spin[keep], r.spin[:k]]), ncoll=cat([s.ncoll[keep], ncoll]),
                      cstate=cstate, cint=cint,
                      ids=cat([s.ids[keep], ids if k else np.zeros(0, s.ids.dtype)]).astype(
-                         s.ids.dtype), counters=s.counters, accum=s.accum)
+                         s.ids.dtype), counters=s.counters, accum=s.accum,
+                     bulk_skin=s.bulk_skin)
         self._take_system(new)
 
     def _too_big(self, what, capacity):
@@ -784,6 +788,8 @@ class SphereEngine:
         acc["momentum_reference"] = float(self.momentum_scale)
         if self._keeps_order:
             acc["sorted_at"] = float(self.loop.sorted_at)
+        if s.bulk_skin > 0.0:  # an open box's bulk-flow skin (System.bulk_skin), kept on resuming
+            acc["bulk_skin"] = float(s.bulk_skin)
         if self.kick is not None:
             acc.update(self.kick.state())
         counters = {name: int(s.counters[k]) for k, name in enumerate(COUNTER_NAMES)}

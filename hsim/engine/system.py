@@ -17,6 +17,10 @@ LEAD_PATHS = 1.2  # anchors lead by this many mean free paths (2D, 3D bounded bo
 MAX_LEAD = 0.9  # ... but never more than this fraction of the skin,
 MIN_LEAD = 0.2  # and not at all if they would lead by less (caged particles turn back)
 SHEAR_LEAD = 0.9  # the sheet's: the shear flow carries a particle straight for many skins
+BULK_FLOW = 4.0  # open boxes: a bulk flow when speeds exceed this many times the neighbours' spread
+BULK_LEAD = 0.9  # ... which carries each particle straight for many skins, as the sheet's shear
+BULK_MIN = 4 * int(NEIGHBOURS)  # ... judged from at least this many particles
+BULK_SAMPLES = 256  # ... of which at most this many are sampled (every k-th row)
 
 
 @dataclass
@@ -55,6 +59,7 @@ class System:
     anchor: np.ndarray = None
     skin: np.ndarray = None
     lead: float = None  # anchors are set lead·skin ahead (events.anchor_point)
+    bulk_skin: float = None  # open boxes: the bulk-flow skin factor (bulk_skin_factor), 0: none
     reach: np.ndarray = None  # set from rad and skin
     spin: np.ndarray = None
     ncoll: np.ndarray = None
@@ -79,10 +84,15 @@ class System:
         self.pos, self.vel, self.tloc, self.rad = pos, vel, tloc, rad
         self.rec = rec
         self.mass = np.array(self.mass, dtype=np.float64)  # its own: permute moves rows in place
+        if self.bulk_skin is None:
+            self.bulk_skin = (bulk_skin_factor(self.pos, self.vel, self.rad)
+                              if self.bc == OPEN and self.skin is None else 0.0)
         if self.skin is None:
-            self.skin = choose_skin(self.rad, self.L, self.bc)
+            self.skin = (self.bulk_skin * self.rad if self.bulk_skin > 0.0
+                         else choose_skin(self.rad, self.L, self.bc))
         if self.lead is None:
-            self.lead = choose_lead(self.rad, self.skin, self.L, self.bc)
+            self.lead = (BULK_LEAD if self.bulk_skin > 0.0
+                         else choose_lead(self.rad, self.skin, self.L, self.bc))
         # Anchor and reach R + skin side by side: a neighbour-search candidate is one record.
         nrec = aligned_zeros(n, d + 1)
         nrec[:, :d] = self.pos if self.anchor is None else self.anchor
@@ -165,17 +175,20 @@ class System:
         return self.pos.shape[0]
 
     @classmethod
-    def from_particles(cls, dim, box_kind, box_size, pos, vel, rad, mass, e_wall=1.0, spin=None):
+    def from_particles(cls, dim, box_kind, box_size, pos, vel, rad, mass, e_wall=1.0, spin=None,
+                       bulk_skin=None):
         """Build a system from validated particle arrays (see :func:`hsim.scene.build_particles`).
 
         ``spin`` is an ``(N, 3)`` array of angular velocities, or ``None`` for a model without
-        spin (the system then holds a ``(0, 3)`` array and pays nothing for it).
+        spin (the system then holds a ``(0, 3)`` array and pays nothing for it). ``bulk_skin``
+        is an open box's bulk-flow skin factor (:func:`bulk_skin_factor`; ``None``: chosen from
+        the state, as at the start of a run; a resumed run takes its checkpoint's).
         """
         L = np.ones(dim) if box_size is None else np.asarray(box_size, float)
         if spin is not None:
             spin = np.ascontiguousarray(spin, dtype=np.float64).reshape(len(pos), 3)
         return cls(dim=dim, bc=KINDS[box_kind], L=L, pos=pos, vel=vel, rad=rad, mass=mass,
-                   e_wall=e_wall, spin=spin)
+                   e_wall=e_wall, spin=spin, bulk_skin=bulk_skin)
 
     def positions_at(self, t):
         """Positions of all particles at origin-relative time ``t`` (wrapped for periodic boxes)."""
@@ -259,6 +272,53 @@ def choose_skin(rad, L, bc):
             raise ValueError(f"box.size: got {L.tolist()}; expected every edge > {4 * rmax:g} "
                              "(twice the largest diameter) for minimum-image periodic contacts")
     return f * rad
+
+
+def bulk_skin_factor(pos, vel, rad):
+    """The skin factor ``f`` of an open box whose particles move in a bulk flow, or 0 (none).
+
+    In an open box the skin is ``OPEN_SKIN·R`` (:func:`choose_skin`), and a particle is
+    refreshed after each ``(1 + lead)·0.5 R`` of flight. Where the particles all move fast
+    together and slowly against their neighbours (a planetesimal swarm on near-circular
+    orbits, a cluster in flight), that is a refresh per half radius of the bulk motion while the
+    neighbours stay put about each other: at N = 300, f = 20 about the Sun, 9 million refreshes
+    an orbit against 13 collisions. There the skin is sized as in a bounded box, for about
+    ``NEIGHBOURS`` anchors within the shell ``2R(1 + f)``: ``f = d₁₀/(2R) − 1`` (at least
+    ``OPEN_SKIN``), ``d₁₀`` the distance to the tenth-nearest particle, and anchors lead by
+    ``BULK_LEAD`` (the flow carries a particle straight for many skins).
+
+    It is a bulk flow when ``|v_i|`` exceeds ``BULK_FLOW`` times the r.m.s. speed of the ten
+    nearest particles relative to ``i``, at the median over up to ``BULK_SAMPLES`` sampled
+    particles (every k-th row, so the choice is a function of the state alone); ``f`` is the
+    median of the samples' values. A gas at rest or in random motion (ratio about 0.7) or a
+    cold cloud (no speed) is not one, and keeps the open-box rule; nor are fewer than
+    ``BULK_MIN`` particles, or 1D lines.
+    """
+    pos = np.asarray(pos, float)
+    vel = np.asarray(vel, float)
+    rad = np.asarray(rad, float)
+    n = len(pos)
+    k = int(NEIGHBOURS)
+    if n < BULK_MIN or pos.shape[1] == 1 or not np.all(rad > 0):
+        return 0.0
+    rows = np.arange(0, n, -(-n // BULK_SAMPLES))
+    ratio = np.empty(len(rows))
+    f = np.empty(len(rows))
+    for c in range(0, len(rows), 8):  # a few rows of distances at a time: 8 N floats
+        sample = rows[c:c + 8]
+        d2 = np.sum((pos[None, :, :] - pos[sample, None, :]) ** 2, axis=2)
+        d2[np.arange(len(sample)), sample] = np.inf
+        near = np.argpartition(d2, k - 1, axis=1)[:, :k]
+        dk = np.sqrt(np.take_along_axis(d2, near, axis=1).max(axis=1))
+        dv = vel[near] - vel[sample, None, :]
+        spread = np.sqrt(np.mean(np.sum(dv * dv, axis=2), axis=1))
+        speed = np.sqrt(np.sum(vel[sample] ** 2, axis=1))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio[c:c + 8] = np.where(speed > 0, speed / spread, 0.0)
+        f[c:c + 8] = dk / (2.0 * rad[sample]) - 1.0
+    if not np.median(ratio) > BULK_FLOW:
+        return 0.0
+    return float(max(OPEN_SKIN, np.median(f)))
 
 
 def choose_lead(rad, skin, L, bc):
