@@ -243,9 +243,10 @@ def choose_skin(rad, L, bc):
     The floor ``SKIN`` is set at η = 0.4–0.5 in 3D, in steady state: 0.6 against 0.5 gave
     +2–7 % at N = 10^4 (η = 0.4), +2.3 % at 10^5, none at 10^4 (η = 0.5), and 0.7 +11 % at 10^6,
     where a refresh (a scan of random memory) costs ~5 µs, but −3 % at 10^4 (η = 0.5). Open
-    boxes keep ``OPEN_SKIN``; a 1D particle only ever meets its two neighbours on the line, and
-    keeps its old rule. (The refreshes set where a pair's last prediction is made, and at grazing
-    incidence the root's discriminant cancels there: 0.6 instead of 0.5 in open boxes moved the
+    boxes keep ``OPEN_SKIN`` (unless in a bulk flow: :func:`bulk_skin_factor`); a 1D particle
+    only ever meets its two neighbours on the line, and keeps its old rule. (The refreshes set
+    where a pair's last prediction is made, and at grazing incidence the root's discriminant
+    cancels there: 0.6 instead of 0.5 in open boxes moved the
     extreme tests' contact times by 1e-11 and the three-ball collapse time by 3e-8, past their
     tolerances, so the open and 1D values stay the ones those tests were measured with.)
 
