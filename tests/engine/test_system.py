@@ -36,14 +36,19 @@ def test_bulk_flow_skin_reaches_the_tenth_neighbour():
     assert np.allclose(s.skin, f * r) and s.lead > 0.0
 
 
-def _flight(boost):
+def _flight_scene(boost):
+    """64 spheres near the sites of a lattice of spacing 5 R, thermal speeds plus ``boost``."""
     rng = np.random.default_rng(3)
     x = _lattice(4, 2.5) + 0.2 * rng.random((64, 3))
     v = rng.normal(size=x.shape) + boost
-    sim = hsim.Simulation({"dimension": 3, "box": {"kind": "open"},
-                           "particles": {"position": x.tolist(), "velocity": v.tolist(),
-                                         "radius": 0.5, "mass": 1.0},
-                           "run": {"until": 3.0}})
+    return {"dimension": 3, "box": {"kind": "open"},
+            "particles": {"position": x.tolist(), "velocity": v.tolist(), "radius": 0.5,
+                          "mass": 1.0},
+            "run": {"until": 3.0}}
+
+
+def _flight(boost):
+    sim = hsim.Simulation(_flight_scene(boost))
     sim.run(until=3.0)
     return sim
 
@@ -57,6 +62,30 @@ def test_a_boosted_gas_collides_as_at_rest_with_fewer_refreshes():
     a, b = rest.summary(), moving.summary()
     assert a["collisions"] == b["collisions"] > 0
     assert b["max_overlap"] == 0.0
-    assert b["refreshes"] < a["refreshes"] * 40 / 4  # 40 times the flight, a tenth of the skins
+    # at the open skin 40 times the flight would take about 40 times the refreshes
+    assert b["refreshes"] < 10 * a["refreshes"]
     dv = np.asarray(moving.state["velocity"]) - [40.0, 0.0, 0.0]
     assert np.allclose(dv, rest.state["velocity"], rtol=0, atol=1e-9)
+
+
+def test_a_resumed_flight_keeps_its_skin_and_its_bits(tmp_path):
+    """The skin is chosen from the state at the start; a checkpoint keeps it, so the resumed run
+    does not choose afresh from its own (different) state and ends in the uninterrupted run's
+    bits."""
+    from hsim.io import save_checkpoint
+    boost = np.array([40.0, 0.0, 0.0])
+    half = hsim.Simulation(_flight_scene(boost))
+    half.run(until=1.5)
+    whole = hsim.Simulation(_flight_scene(boost))
+    whole.run(until=1.5)  # stopped where the other is checkpointed, as a run with output is
+    whole.run(until=3.0)
+    s = half.engine.system
+    kept = s.bulk_skin
+    assert bulk_skin_factor(s.positions_at(half.time - half.engine.loop.origin), s.vel,
+                            s.rad) != kept
+    save_checkpoint(tmp_path / "half.ckpt", half.checkpoint())
+    resumed = hsim.Simulation.from_checkpoint(tmp_path / "half.ckpt")
+    assert resumed.engine.system.bulk_skin == kept
+    resumed.run(until=3.0)
+    for key in ("position", "velocity"):
+        np.testing.assert_array_equal(whole.state[key], resumed.state[key], err_msg=key)
