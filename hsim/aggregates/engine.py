@@ -480,10 +480,13 @@ def predict_all(now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
             for k in range(dim):
                 anc[i, k] = X[i, k]
         rebin_all(anc, rho, alive, dim, bc, gi, gf, chead, cnext, cprev, cellof, clev)
+    # a partner not yet predicted in the sweep has no event to leave a pair to: its old one
+    # may be stale (an outcome or a kick just changed the bodies)
+    for i in range(X.shape[0]):
+        ev_t[i] = np.inf
     status = REACHED
     for i in range(X.shape[0]):
         if alive[i] == 0:
-            ev_t[i] = np.inf
             ev_code[i] = NO_EVENT
             continue
         if predict_any(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
