@@ -224,7 +224,8 @@ def fragment(a, b, p, rule, normal=None):
     mass share of the pair's angular momentum about it (their kinetic energy leaves with them
     and is counted in the energy lost). Mass,
     linear momentum and total angular momentum (orbital + spin, debris included) are kept to
-    round-off: the residual angular momentum is the largest remnant's spin.
+    round-off: the residual angular momentum is a rigid rotation of the pieces, which spin with
+    it (the remnant's spin from the impact).
 
     Rigid bodies (``p.rigid``) are decided alike, from their masses, equivalent radii, the
     velocities of their centres of mass and the contact ``normal``; a merger or a bounce is a
@@ -474,8 +475,9 @@ def _kinematics(masses, radii, offsets, V, p, rows, rule, d, m, debris):
     Each piece leaves the largest remnant radially at the rule's ejection speed; the common
     recoil keeps ``Σ m v = M V`` (the debris moves with ``V``). Of the pair's angular momentum
     about its centre of mass ``X`` (orbits and spins), the debris carries its mass share
-    ``(M_d/M) L_X``; the largest remnant's spin takes what the pieces' orbits about ``X`` do
-    not carry of the rest, so that the total (orbital + spin, debris included) is kept."""
+    ``(M_d/M) L_X``; what the pieces' orbits about ``X`` do not carry of the rest they carry
+    as one rigid rotation (:func:`_rigid_rotation`), the least kinetic energy that keeps the
+    total (orbital + spin, debris included)."""
     dim = p.pos.shape[1]
     n = len(masses)
     u = np.zeros((n, dim))
@@ -502,8 +504,31 @@ def _kinematics(masses, radii, offsets, V, p, rows, rule, d, m, debris):
     L = L - share - (masses[:, None] * merging._cross3(offsets, vel, dim)).sum(axis=0)
     spin = np.zeros((n, 3))
     if dim > 1:
-        spin[0] = L / (p.inertia_factor * masses[0] * radii[0] ** 2)
+        omega, r = _rigid_rotation(L, masses, p.inertia_factor * masses * radii ** 2, offsets)
+        spin[:] = omega
+        vel = vel + merging._cross3(np.broadcast_to(omega, (n, 3)), r, 3)[:, :dim]
     return vel, spin, share
+
+
+def _rigid_rotation(L, masses, inertia, offsets):
+    """``(ω, r)``: the rotation ``ω`` of the pieces as one rigid body about their centre of mass
+    that carries the angular momentum ``L`` (``I_tot ω = L``, with
+    ``I_tot = Σ m_k (|r_k|² 1 − r_k r_kᵀ) + Σ I_k 1``, ``r_k`` the offsets from that centre),
+    and the ``r_k`` (3D vectors). Every piece then moves ``ω × r_k`` more and spins ``ω``: the
+    momentum is unchanged (``Σ m_k r_k = 0``), and of every motion that carries ``L`` this costs
+    the least kinetic energy, ``½ L·I_tot⁻¹ L`` (docs/theory.md §10)."""
+    n, dim = offsets.shape
+    r = np.zeros((n, 3))
+    r[:, :dim] = offsets - (masses[:, None] * offsets).sum(axis=0) / masses.sum()
+    r2 = np.sum(r * r, axis=1)
+    tensor = (np.eye(3) * float(np.sum(masses * r2 + inertia))
+              - np.einsum("k,ki,kj->ij", masses, r, r))
+    omega = np.zeros(3)
+    if dim == 2:
+        omega[2] = L[2] / tensor[2, 2]
+    else:
+        omega = np.linalg.solve(tensor, L)
+    return omega, r
 
 
 def _potential_change(rows, pos, masses, p):

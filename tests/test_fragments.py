@@ -9,7 +9,7 @@ import pytest
 from hsim import laws
 from hsim.laws import leinhardt_stewart as ls
 from hsim.laws import threshold as th
-from hsim.outcome import OutcomeRule, ParticleView, fragment
+from hsim.outcome import OutcomeRule, ParticleView, _rigid_rotation, fragment
 
 Q = 0.4  # I = q m R²
 
@@ -90,14 +90,18 @@ def check(pv, pr):
 def test_leinhardt_stewart_impacts_keep_mass_momentum_and_angular_momentum(dim):
     rng = np.random.default_rng(11 + dim)
     rule = OutcomeRule("leinhardt_stewart", ls.Params(), 2e-3, 8, 1.1)
-    seen = set()
+    seen, broken, gained = set(), 0, 0
     for _ in range(1200):
         pv = impact(rng, dim, 1.0, math.sqrt(2.0 * 5.0 / 1.5))
         pr = fragment(0, 1, pv, rule)
         check(pv, pr)
         seen.add(pr.regime)
+        if not pr.keeps_ids and pr.regime != laws.MERGE:
+            broken += 1
+            gained += pr.kinetic_lost < 0
     assert seen == {laws.MERGE, laws.PARTIAL_ACCRETION, laws.HIT_AND_RUN, laws.EROSION,
                     laws.SUPERCATASTROPHIC}
+    assert gained <= 0.01 * broken  # see test_the_pieces_carry_the_residual_at_least_energy
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -105,13 +109,17 @@ def test_threshold_impacts_keep_mass_momentum_and_angular_momentum(dim):
     rng = np.random.default_rng(5 + dim)
     rule = OutcomeRule("threshold", th.Params(q_bounce=0.5, q_crater=3.0, q_fragment=10.0,
                                               e=0.3, e_t=0.5), 1e-2, 6, 1.1, ejection_speed=0.5)
-    seen = set()
+    seen, broken, gained = set(), 0, 0
     for _ in range(800):
         pv = impact(rng, dim, None, 3.0)
         pr = fragment(0, 1, pv, rule)
         check(pv, pr)
         seen.add(pr.regime)
+        if not pr.keeps_ids and pr.regime != laws.MERGE:
+            broken += 1
+            gained += pr.kinetic_lost < 0
     assert seen == {laws.MERGE, laws.BOUNCE, laws.CRATER, laws.FRAGMENT}
+    assert gained <= 0.01 * broken  # see test_the_pieces_carry_the_residual_at_least_energy
 
 
 def test_pieces_below_the_minimum_mass_are_debris_moving_with_the_centre_of_mass():
@@ -130,6 +138,7 @@ def test_pieces_below_the_minimum_mass_are_debris_moving_with_the_centre_of_mass
 
 
 def test_fragments_leave_the_largest_remnant_faster_than_their_escape_speed():
+    """Radially, at the rule's multiple of their mutual escape speed."""
     rng = np.random.default_rng(4)
     rule = OutcomeRule("leinhardt_stewart", ls.Params(), 1e-4, 8, 1.1)
     n = 0
@@ -143,7 +152,10 @@ def test_fragments_leave_the_largest_remnant_faster_than_their_escape_speed():
             u = pr.velocity[k] - pr.velocity[0]
             d = np.linalg.norm(r)
             v_esc = math.sqrt(2.0 * (pr.mass[0] + pr.mass[k]) / d)
-            assert u @ r / d == pytest.approx(1.1 * v_esc, rel=1e-12)
+            # the common rotation adds ω × r to u, normal to r: the radial speed is kept to
+            # the round-off of the velocities it is the difference of
+            scale = np.abs(pr.velocity[[0, k]]).max()
+            assert abs(u @ r / d - 1.1 * v_esc) <= 1e-13 * scale + 1e-12 * v_esc
             n += 1
     assert n > 100
 
@@ -174,3 +186,40 @@ def test_a_hit_and_run_that_leaves_the_projectile_whole_is_an_elastic_graze():
         assert abs(pr.kinetic_lost) <= 1e-13 * k0
         check(pv, pr)
     assert n >= 10
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_the_pieces_carry_the_residual_at_least_energy(dim):
+    """The angular momentum the pieces' radial motion does not carry is a rigid rotation of
+    all of them, ``I_tot ω = L``: it adds no momentum, carries exactly ``L``, and costs
+    ``½ ω·L``, the least of any motion that carries ``L`` (perturbing ``ω`` or moving the
+    spin elsewhere costs more). Putting it all in the largest remnant's spin, as a compact
+    sphere, made 10–17 % of the fragmenting impacts of the tests above gain kinetic energy, by
+    up to 3× the impact's; the rigid rotation leaves at most 0.5 % of them gaining (within
+    the 1 % they assert), where one or two pieces sit close together."""
+    rng = np.random.default_rng(3 + dim)
+    for _ in range(200):
+        n = int(rng.integers(1, 7))
+        m = rng.uniform(0.1, 2.0, n)
+        inertia = Q * m * rng.uniform(0.2, 1.0, n) ** 2
+        offsets = rng.normal(size=(n, dim)) * 2.0
+        L = np.zeros(3)
+        if dim == 2:
+            L[2] = rng.normal()
+        else:
+            L[:] = rng.normal(size=3)
+        omega, r = _rigid_rotation(L, m, inertia, offsets)
+        u = np.cross(np.broadcast_to(omega, (n, 3)), r)
+        np.testing.assert_allclose((m[:, None] * u).sum(axis=0), 0.0, atol=1e-13)
+        carried = (m[:, None] * np.cross(r, u)).sum(axis=0) + inertia.sum() * omega
+        np.testing.assert_allclose(carried, L, atol=1e-13 * (1 + np.abs(L).max()))
+        energy = 0.5 * float(np.sum(m * np.sum(u * u, axis=1)) + inertia.sum() * omega @ omega)
+        assert energy == pytest.approx(0.5 * float(omega @ L), rel=1e-12)
+        assert energy <= 0.5 * float(L @ L) / inertia[0] * (1 + 1e-12)  # all in one spin
+        if dim == 3 and n > 1:  # any other rigid rotation that carries L: a spin makes up
+            other = omega + rng.normal(size=3) * 0.1
+            uo = np.cross(np.broadcast_to(other, (n, 3)), r)
+            rest = L - (m[:, None] * np.cross(r, uo)).sum(axis=0) - inertia[1:].sum() * other
+            eo = 0.5 * float(np.sum(m * np.sum(uo * uo, axis=1))
+                             + inertia[1:].sum() * other @ other + rest @ rest / inertia[0])
+            assert energy <= eo * (1 + 1e-12)

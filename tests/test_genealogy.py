@@ -199,11 +199,11 @@ def test_a_periodic_outcome_gas_never_overlaps_and_keeps_mass_and_momentum(dim):
 
 
 def test_bounces_are_events_that_keep_their_bodies(tmp_path, capsys):
-    sc = cloud("bounce", until=8.0)  # 12 bounces from t = 2.5 to 8
+    sc = cloud("bounce", until=12.0)  # 5 bounces by t = 12
     sc["output"] = {"path": str(tmp_path / "run.h5"), "every": 1.0, "checkpoint_every": 1.0}
     sim = hsim.Simulation(sc)
     sim.attach_output()
-    sim.run(until=8.0)
+    sim.run(until=12.0)
     sim.close()
     g, t = sim.genealogy, sim.genealogy.table()
     kept = [k for k in range(g.n_events) if int(t["regime"][k]) == laws.BOUNCE]
@@ -230,7 +230,7 @@ def test_bounces_are_events_that_keep_their_bodies(tmp_path, capsys):
     ckpt = next(c for c in rows if 0 < Genealogy.from_checkpoint(c).bounces < g.bounces)
     save_checkpoint(tmp_path / "mid.ckpt", ckpt)
     resumed = hsim.Simulation.from_checkpoint(tmp_path / "mid.ckpt")
-    resumed.run(until=8.0)
+    resumed.run(until=12.0)
     same_run(sim, resumed)
 
 

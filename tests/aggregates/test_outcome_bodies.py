@@ -198,9 +198,11 @@ def _invariants(sim):
 def test_a_swarm_of_bodies_runs_on_the_body_engine_and_conserves(kind):
     # monomers: slow enough that they merge and bounce (the thresholds 0.2, 0.4, 2 give
     # 8 mergers and 4 bounces in this swarm)
-    slow = dict(nb=18, q_bounce=0.2, q_crater=0.4, q_fragment=2.0) if kind == "monomers" else {}
-    sim = hsim.Simulation(swarm(dim=2 if kind == "2d" else 3, rods=kind != "monomers",
-                                **(slow or dict(nb=16 if kind == "2d" else 14))))
+    # rods: thresholds 0.02, 0.1, 0.6 give 2 mergers, 2 bounces and 7 craters
+    slow = {"monomers": dict(nb=18, q_bounce=0.2, q_crater=0.4, q_fragment=2.0),
+            "rods": dict(nb=14, q_bounce=0.02, q_crater=0.1, q_fragment=0.6),
+            "2d": dict(nb=16)}[kind]
+    sim = hsim.Simulation(swarm(dim=2 if kind == "2d" else 3, rods=kind != "monomers", **slow))
     assert type(sim.engine).__name__ == "BodyEngine"
     d0, p0, l0 = _invariants(sim)
     e0 = d0["total_energy"]
