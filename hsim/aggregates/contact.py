@@ -22,7 +22,10 @@ contact of the exact torque-free motion:
 The bounds hold for the exact torque-free motion; the numerical rotation
 (:func:`.rotation.free_rotate`) follows it to ~1e-14 of a radius per radian, which is the only
 slack (measured as the largest overlap in ``tests/test_aggregates.py``: ~1e-12 radii). Bodies
-that do not spin use the exact straight-line formula for every member pair. The pair loop is
+that do not spin use the exact straight-line formula for every member pair.
+:func:`advance_to_contact` is the same search in caller-given scratch arrays (it allocates
+nothing, so it runs without reference counting; the engine's narrow phase reuses one set for
+all candidates of a prediction). The pair loop is
 ``O(n_1 n_2)`` per step, which suits aggregates of up to a few hundred members; larger ones
 would want a bounding-volume tree per body.
 
@@ -57,10 +60,10 @@ from numba import njit
 from hsim.predict import contact_dt
 
 from .rigid import _bad, spin_of, world_inertia
-from .rotation import free_rotate, quat_to_matrix, rotational_energy
+from .rotation import free_rotate, izz, quat_to_matrix, rotate_inv3, rotational_energy
 
 __all__ = ["Contact", "first_contact", "bounce", "contact_geometry", "first_contact_kernel",
-           "bounce_kernel", "contact_velocity", "min_gap"]
+           "advance_to_contact", "bounce_kernel", "contact_velocity", "min_gap"]
 
 FOUND, NONE, STALLED = 0, 1, 2
 """Status codes of :func:`first_contact_kernel`."""
@@ -77,7 +80,7 @@ class Contact:
     iterations: int
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _members_world(X, q, off, out, R):
     """World member centres ``X + R b_i`` into ``out`` and ``R(q)`` into ``R``."""
     quat_to_matrix(q, R)
@@ -86,20 +89,29 @@ def _members_world(X, q, off, out, R):
             out[i, a] = X[a] + R[a, 0] * off[i, 0] + R[a, 1] * off[i, 1] + R[a, 2] * off[i, 2]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _accel_bound(q, L, I, dim):
     """``(ω_max, A)`` of the module docstring for one body (``ω̇ = 0`` in 2D, exact ``ω``)."""
     L2 = L[0] * L[0] + L[1] * L[1] + L[2] * L[2]
     if L2 == 0.0:
         return 0.0, 0.0
     if dim == 2:
-        R = np.empty((3, 3))
-        quat_to_matrix(q, R)
-        Izz = I[0] * R[2, 0] * R[2, 0] + I[1] * R[2, 1] * R[2, 1] + I[2] * R[2, 2] * R[2, 2]
-        w = abs(L[2]) / Izz * (1.0 + 1e-12)
+        w = abs(L[2]) / izz(q, I) * (1.0 + 1e-12)
         return w, w * w
     w = math.sqrt(2.0 * rotational_energy(q, L, I) / I[0]) * (1.0 + 1e-12)
     return w, math.sqrt(L2) * w / I[0] + w * w
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _spin(q, L, I, R, out):
+    """World spin ``ω = R I⁻¹ Rᵀ L`` into ``out`` with ``R = R(q)`` given (as
+    :func:`.rigid.spin_of`, the same operations, without its scratch arrays)."""
+    l0, l1, l2 = rotate_inv3(q, L[0], L[1], L[2])
+    l0 /= I[0]
+    l1 /= I[1]
+    l2 /= I[2]
+    for a in range(3):
+        out[a] = R[a, 0] * l0 + R[a, 1] * l1 + R[a, 2] * l2
 
 
 @njit(cache=True)
@@ -137,8 +149,33 @@ def first_contact_kernel(X1, V1, q1, L1, I1, off1, rad1, X2, V2, q2, L2, I2, off
     """
     n1 = off1.shape[0]
     n2 = off2.shape[0]
-    b1 = np.empty(n1)
-    b2 = np.empty(n2)
+    return advance_to_contact(X1, V1, q1, L1, I1, off1, rad1, X2, V2, q2, L2, I2, off2, rad2,
+                              t_max, tol, theta, dim, max_iter, np.empty((n1, 4)),
+                              np.empty((n2, 4)), np.empty((7, 4)), np.empty((3, 3)))
+
+
+@njit(cache=True, _nrt=False)
+def advance_to_contact(X1, V1, q1, L1, I1, off1, rad1, X2, V2, q2, L2, I2, off2, rad2,
+                       t_max, tol, theta, dim, max_iter, w1s, w2s, work, R):
+    """:func:`first_contact_kernel` in caller-given scratch, allocating nothing: ``w1s``
+    (``≥ n1`` rows × 4) and ``w2s`` (``≥ n2`` × 4) hold the members' world centres (columns
+    0–2) and ``|b|`` (column 3); ``work`` (7 × 4) the advanced centres, orientations and
+    spins and the relative velocity; ``R`` (3 × 3) a rotation matrix. The same operations as
+    the allocating kernel had, so the same bits.
+    """
+    n1 = off1.shape[0]
+    n2 = off2.shape[0]
+    x1 = w1s[:n1, :3]
+    x2 = w2s[:n2, :3]
+    b1 = w1s[:n1, 3]
+    b2 = w2s[:n2, 3]
+    Xa = work[0]
+    Xb = work[1]
+    qa = work[2]
+    qb = work[3]
+    wa = work[4]
+    wb = work[5]
+    dv = work[6]
     reach = 0.0
     reach1 = 0.0
     for i in range(n1):
@@ -149,15 +186,11 @@ def first_contact_kernel(X1, V1, q1, L1, I1, off1, rad1, X2, V2, q2, L2, I2, off
         b2[j] = math.sqrt(off2[j, 0] ** 2 + off2[j, 1] ** 2 + off2[j, 2] ** 2)
         reach2 = max(reach2, b2[j] + rad2[j])
     reach = reach1 + reach2
-    dv = np.empty(3)
     for k in range(3):
         dv[k] = V2[k] - V1[k]
     vv = dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2]
     w1, A1 = _accel_bound(q1, L1, I1, dim)
     w2, A2 = _accel_bound(q2, L2, I2, dim)
-    R = np.empty((3, 3))
-    x1 = np.empty((n1, 3))
-    x2 = np.empty((n2, 3))
     if w1 == 0.0 and w2 == 0.0:  # straight lines: the exact formula per member pair
         _members_world(X1, q1, off1, x1, R)
         _members_world(X2, q2, off2, x2, R)
@@ -179,12 +212,12 @@ def first_contact_kernel(X1, V1, q1, L1, I1, off1, rad1, X2, V2, q2, L2, I2, off
         if best <= t_max:
             return FOUND, best, bi, bj, 1
         return NONE, np.inf, -1, -1, 1
-    qa = q1.copy()
-    qb = q2.copy()
-    Xa = X1.copy()
-    Xb = X2.copy()
-    wa = np.empty(3)
-    wb = np.empty(3)
+    for k in range(4):
+        qa[k] = q1[k]
+        qb[k] = q2[k]
+    for k in range(3):
+        Xa[k] = X1[k]
+        Xb[k] = X2[k]
     t = 0.0
     it = 0
     jumped = False
@@ -213,9 +246,9 @@ def first_contact_kernel(X1, V1, q1, L1, I1, off1, rad1, X2, V2, q2, L2, I2, off
         # 2. member pairs, second-order bound
         jumped = False
         _members_world(Xa, qa, off1, x1, R)
+        _spin(qa, L1, I1, R, wa)
         _members_world(Xb, qb, off2, x2, R)
-        spin_of(qa, L1, I1, wa)
-        spin_of(qb, L2, I2, wb)
+        _spin(qb, L2, I2, R, wb)
         tau = np.inf
         gbest = np.inf
         ci = -1

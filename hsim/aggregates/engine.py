@@ -48,7 +48,8 @@ the body is re-predicted.
 **Reference counts.** :func:`run` and the predictions allocate nothing and are compiled with
 ``_nrt=False``: numba would otherwise count references on every array each inlined call passes
 (dozens per pair looked at; most of a refresh's time). What allocates (:func:`_contact`,
-:func:`narrow_phase`, :func:`.rotation.free_rotate`) sets ``_nrt=True`` itself, as typed copies
+:func:`narrow_phase`: a few scratch arrays per prediction, the search itself
+:func:`.contact.advance_to_contact` allocates nothing) sets ``_nrt=True`` itself, as typed copies
 inherit the flags of their first caller (:mod:`hsim.engine.loop`).
 
 **Events**: at a contact of members ``a`` of body ``i`` and ``b`` of body ``j`` the normal is
@@ -91,9 +92,9 @@ from hsim.predict import contact_dt
 from .contact import (
     FOUND,
     STALLED,
+    advance_to_contact,
     bounce_kernel,
     contact_velocity,
-    first_contact_kernel,
 )
 from .grid import G_LEVELS, G_ON, G_SKIN, cell_coord, file_body, layout, min_edge, rebin_all
 from .grid import remove as grid_remove
@@ -242,6 +243,13 @@ def _narrow(i, now, nc, best, code, bma, bmb, X, Xu, V, q, L, I, tloc, start, cn
         order = np.argsort(cand_tb[:nc])
         Xj = np.empty(3)
         qj = np.empty(4)
+        nj = 1
+        for o in range(nc):
+            nj = max(nj, cnt[cand_j[o]])
+        w1s = np.empty((cnt[i], 4))
+        w2s = np.empty((nj, 4))
+        work = np.empty((7, 4))
+        R = np.empty((3, 3))
         si = start[i]
         offi = pool_off[si:si + cnt[i]]
         radi = pool_rad[si:si + cnt[i]]
@@ -258,10 +266,10 @@ def _narrow(i, now, nc, best, code, bma, bmb, X, Xu, V, q, L, I, tloc, start, cn
             free_rotate(qj, L[j], I[j], now - tloc[j], theta, dim)
             sj = start[j]
             tmax = min(best, ev_t[j]) if advance else best
-            st, dt, ma, mb, it = first_contact_kernel(
+            st, dt, ma, mb, it = advance_to_contact(
                 X[i], V[i], q[i], L[i], I[i], offi, radi, Xj, V[j], qj, L[j], I[j],
                 pool_off[sj:sj + cnt[j]], pool_rad[sj:sj + cnt[j]], tmax - now,
-                params[P_TOL], theta, dim, iparams[I_MAXITER])
+                params[P_TOL], theta, dim, iparams[I_MAXITER], w1s, w2s, work, R)
             counters[C_NARROW] += 1
             counters[C_NARROW_ITERS] += it
             if st == STALLED:

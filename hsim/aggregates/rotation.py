@@ -27,6 +27,10 @@ to order 8 with Kahan & Li's 15-stage scheme (:data:`STRANG_WEIGHTS`). The pair
 (``I_j = I_m``) has ``H_R ≡ 0`` and is solved exactly in one step of any length. Steps are
 ``h ≤ θ/ω_max`` with ``ω_max = sqrt(2E/I_1) ≥ |ω(t)|``; the error of ``E`` and of the trajectory
 is measured in ``tests/test_aggregates.py`` and reported in the docstring of :data:`THETA_STEP`.
+A step of length ``h`` turns about ``L`` by the same angles ``a w_i h`` in every step, and the
+weights are a palindrome, so a call takes the 8 distinct half-angle sines once; a body turn
+below ``2^-27`` (the ``H_R`` turns of a top whose equal moments differ by round-off, as a merged
+dimer's do) uses ``(1, α/2)``, the correctly rounded values, without calling the library.
 
 In 2D (``dim == 2``) a body is planar, ``L = L_z ẑ`` and ``ẑ`` is a principal axis: the rotation
 is the exact ``q ← (cos(φ/2), 0, 0, sin(φ/2)) ⊗ q`` with ``φ = L_z h/I_zz``.
@@ -121,17 +125,32 @@ def normalize(q):
         q[k] *= s
 
 
-@njit(cache=True)
-def rotate_inv(q, v, out):
-    """``out = R(q)ᵀ v`` (world → body)."""
+@njit(cache=True, _nrt=False, inline="always")
+def rotate_inv3(q, v0, v1, v2):
+    """``R(q)ᵀ v`` (world → body) of the scalars ``v`` as three scalars (no array)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
     # t = 2 (q_vec × v) with q conjugated: R^T v = v + w t' + q' × t', q' = −q_vec
-    tx = 2.0 * (-y * v[2] + z * v[1])
-    ty = 2.0 * (-z * v[0] + x * v[2])
-    tz = 2.0 * (-x * v[1] + y * v[0])
-    out[0] = v[0] + w * tx - y * tz + z * ty
-    out[1] = v[1] + w * ty - z * tx + x * tz
-    out[2] = v[2] + w * tz - x * ty + y * tx
+    tx = 2.0 * (-y * v2 + z * v1)
+    ty = 2.0 * (-z * v0 + x * v2)
+    tz = 2.0 * (-x * v1 + y * v0)
+    return (v0 + w * tx - y * tz + z * ty, v1 + w * ty - z * tx + x * tz,
+            v2 + w * tz - x * ty + y * tx)
+
+
+@njit(cache=True, _nrt=False)
+def rotate_inv(q, v, out):
+    """``out = R(q)ᵀ v`` (world → body)."""
+    out[0], out[1], out[2] = rotate_inv3(q, v[0], v[1], v[2])
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def izz(q, I):
+    """World ``I_zz = Σ_k I_k R_zk²`` of a planar body (2D: ``ẑ`` is a principal axis)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    r0 = 2.0 * (x * z - w * y)
+    r1 = 2.0 * (y * z + w * x)
+    r2 = 1.0 - 2.0 * (x * x + y * y)
+    return I[0] * r0 * r0 + I[1] * r1 * r1 + I[2] * r2 * r2
 
 
 @njit(cache=True)
@@ -238,15 +257,14 @@ def split_axes(I):
     return 1, 0, 2
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rotational_energy(q, L, I):
     """``E = ½ Σ L_b,k²/I_k`` with ``L_b = R(q)ᵀ L``."""
-    Lb = np.empty(3)
-    rotate_inv(q, L, Lb)
-    return 0.5 * (Lb[0] * Lb[0] / I[0] + Lb[1] * Lb[1] / I[1] + Lb[2] * Lb[2] / I[2])
+    l0, l1, l2 = rotate_inv3(q, L[0], L[1], L[2])
+    return 0.5 * (l0 * l0 / I[0] + l1 * l1 / I[1] + l2 * l2 / I[2])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def spin_bound(q, L, I):
     """``ω_max = sqrt(2E/I_1)``, an upper bound of ``|ω(t)|`` along the whole free motion
     (``|ω|² = Σ L_k²/I_k² ≤ (1/I_1) Σ L_k²/I_k = 2E/I_1``), inflated by 1e-12 relative for
@@ -254,11 +272,21 @@ def spin_bound(q, L, I):
     return math.sqrt(2.0 * rotational_energy(q, L, I) / I[0]) * (1.0 + 1e-12)
 
 
+@njit(cache=True, _nrt=False, inline="always")
+def _half_cs(angle):
+    """``(cos(α/2), sin(α/2))``. Below ``|α/2| = 2^-27`` these are ``(1, α/2)`` exactly (the
+    correctly rounded values, as libm returns them): a near-symmetric top's ``H_R`` turns are
+    that small, and skip the calls."""
+    h = 0.5 * angle
+    if abs(h) < 7.450580596923828e-09:
+        return 1.0, h
+    return math.cos(h), math.sin(h)
+
+
 @njit(cache=True)
 def _body_turn(q0, q1, q2, q3, l0, l1, l2, axis, angle):
     """``q ← q ⊗ (cos(α/2), sin(α/2) e_axis)`` and ``L_b ← Rot(e_axis, −α) L_b`` (scalars)."""
-    c = math.cos(0.5 * angle)
-    s = math.sin(0.5 * angle)
+    c, s = _half_cs(angle)
     ca = c * c - s * s  # cos α
     sa = 2.0 * s * c  # sin α
     if axis == 0:
@@ -274,8 +302,13 @@ def _body_turn(q0, q1, q2, q3, l0, l1, l2, axis, angle):
 @njit(cache=True)
 def _world_turn(q0, q1, q2, q3, u0, u1, u2, angle):
     """``q ← (cos(β/2), sin(β/2) û) ⊗ q`` (rotation by ``β`` about the fixed world axis ``û``)."""
-    c = math.cos(0.5 * angle)
-    s = math.sin(0.5 * angle)
+    c, s = _half_cs(angle)
+    return _world_turn_cs(q0, q1, q2, q3, u0, u1, u2, c, s)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _world_turn_cs(q0, q1, q2, q3, u0, u1, u2, c, s):
+    """:func:`_world_turn` given ``(cos(β/2), sin(β/2))``."""
     a1 = s * u0
     a2 = s * u1
     a3 = s * u2
@@ -285,23 +318,20 @@ def _world_turn(q0, q1, q2, q3, u0, u1, u2, angle):
             c * q3 + a1 * q2 - a2 * q1 + a3 * q0)
 
 
-@njit(cache=True, _nrt=True)
+@njit(cache=True, _nrt=False)
 def free_rotate(q, L, I, dt, theta, dim):
     """Advance the orientation ``q`` (in place) of a torque-free body by ``dt`` (any sign).
 
     ``L``: world angular momentum about the centre of mass (constant); ``I``: principal moments,
     ascending; ``theta``: largest rotation angle per step (:data:`THETA_STEP`). See the module
-    docstring for the scheme. Returns the number of steps taken.
+    docstring for the scheme. Returns the number of steps taken. Allocates nothing.
     """
     L2 = L[0] * L[0] + L[1] * L[1] + L[2] * L[2]
     if L2 == 0.0 or dt == 0.0:
         return 0
     q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
     if dim == 2:
-        R = np.empty((3, 3))
-        quat_to_matrix(q, R)
-        Izz = I[0] * R[2, 0] * R[2, 0] + I[1] * R[2, 1] * R[2, 1] + I[2] * R[2, 2] * R[2, 2]
-        q0, q1, q2, q3 = _world_turn(q0, q1, q2, q3, 0.0, 0.0, 1.0, L[2] / Izz * dt)
+        q0, q1, q2, q3 = _world_turn(q0, q1, q2, q3, 0.0, 0.0, 1.0, L[2] / izz(q, I) * dt)
         nsteps = 1
     else:
         Lmag = math.sqrt(L2)
@@ -312,9 +342,7 @@ def free_rotate(q, L, I, dt, theta, dim):
         a = Lmag / I[j]
         b = 1.0 / I[k] - 1.0 / I[j]
         c = 1.0 / I[m] - 1.0 / I[j]
-        Lb = np.empty(3)
-        rotate_inv(q, L, Lb)
-        l0, l1, l2 = Lb[0], Lb[1], Lb[2]
+        l0, l1, l2 = rotate_inv3(q, L[0], L[1], L[2])
         if c == 0.0:
             nsteps = 1
         else:
@@ -322,6 +350,11 @@ def free_rotate(q, L, I, dt, theta, dim):
             nsteps = max(1, int(math.ceil(wmax * abs(dt) / theta)))
         h = dt / nsteps
         nw = STRANG_WEIGHTS.shape[0]
+        # the world turns of the stages, the same in every step; the weights are a palindrome
+        W = STRANG_WEIGHTS
+        cs = (_half_cs(a * (W[0] * h)), _half_cs(a * (W[1] * h)), _half_cs(a * (W[2] * h)),
+              _half_cs(a * (W[3] * h)), _half_cs(a * (W[4] * h)), _half_cs(a * (W[5] * h)),
+              _half_cs(a * (W[6] * h)), _half_cs(a * (W[7] * h)))
         for step in range(nsteps):
             if c == 0.0:
                 q0, q1, q2, q3 = _world_turn(q0, q1, q2, q3, u0, u1, u2, a * h)
@@ -334,7 +367,8 @@ def free_rotate(q, L, I, dt, theta, dim):
                 lm = l0 if m == 0 else (l1 if m == 1 else l2)
                 q0, q1, q2, q3, l0, l1, l2 = _body_turn(q0, q1, q2, q3, l0, l1, l2, m,
                                                         c * lm * pend)
-                q0, q1, q2, q3 = _world_turn(q0, q1, q2, q3, u0, u1, u2, a * w)
+                cw, sw = cs[s if s < 8 else nw - 1 - s]
+                q0, q1, q2, q3 = _world_turn_cs(q0, q1, q2, q3, u0, u1, u2, cw, sw)
                 lk = l0 if k == 0 else (l1 if k == 1 else l2)
                 q0, q1, q2, q3, l0, l1, l2 = _body_turn(q0, q1, q2, q3, l0, l1, l2, k, b * lk * w)
                 pend = 0.5 * w + (0.5 * STRANG_WEIGHTS[s + 1] * h if s + 1 < nw else 0.0)
