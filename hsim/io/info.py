@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 
+import h5py
 import numpy as np
 import yaml
 
@@ -108,7 +109,8 @@ def aggregate_info(path: str | os.PathLike) -> dict:
     """Aggregate statistics of an H5MD trajectory of a run of rigid aggregates
     (:mod:`hsim.aggregates.bodies`): ``frames``, ``n_spheres``, ``time`` (first, last),
     ``n_bodies`` per frame, ``largest_cluster`` and ``mean_cluster_size`` (N/n_bodies) per
-    frame, and ``cluster_sizes`` ({size: count}) of the last frame. Raises ``ValueError`` if
+    frame, and ``cluster_sizes`` ({size: count}) of the last frame, over the rows a body holds
+    (``n_spheres`` of them at the last frame). Raises ``ValueError`` if
     the file has no per-frame ``body`` element."""
     with open_for_read(path) as f:
         traj = f["particles/trajectory"]
@@ -119,16 +121,17 @@ def aggregate_info(path: str | os.PathLike) -> dict:
         body = traj["body/value"][:nf]
     n_bodies, largest, mean = [], [], []
     for row in body:
-        _, counts = np.unique(row, return_counts=True)
+        held = row[row >= 0]  # rows no body holds (−1: outcome runs keep spare rows) are none
+        _, counts = np.unique(held, return_counts=True)
         n_bodies.append(len(counts))
-        largest.append(int(counts.max()))
-        mean.append(float(body.shape[1] / len(counts)))
+        largest.append(int(counts.max()) if len(counts) else 0)
+        mean.append(float(len(held) / len(counts)) if len(counts) else 0.0)
     last = {}
     if nf:
-        _, counts = np.unique(body[-1], return_counts=True)
+        _, counts = np.unique(body[-1][body[-1] >= 0], return_counts=True)
         sizes, k = np.unique(counts, return_counts=True)
         last = {int(s): int(c) for s, c in zip(sizes, k)}
-    return {"frames": int(nf), "n_spheres": int(body.shape[1]) if nf else 0,
+    return {"frames": int(nf), "n_spheres": int(np.sum(body[-1] >= 0)) if nf else 0,
             "time": [float(times[0]), float(times[-1])] if nf else [],
             "n_bodies": n_bodies, "largest_cluster": largest, "mean_cluster_size": mean,
             "cluster_sizes": last}
@@ -329,14 +332,32 @@ def genealogy_text(path: str | os.PathLike, body_id: int) -> str:
 
 
 def _initial_states(path: str) -> tuple[np.ndarray, np.ndarray]:
-    """Positions and velocities of the first frame (or of the first checkpoint)."""
+    """Positions and velocities of the initial particles, by genealogy id: the rows of the
+    first frame (or of the first checkpoint). Where the first frame gives several rows one id
+    (rigid bodies, whose ids are bodies), the id's centre of mass and its velocity."""
     with open_for_read(path) as f:
-        if "h5md" in f:
-            traj = f["particles/trajectory"]
-            d = int(f["parameters/scene"].attrs["dimension"])
-            return traj["position/value"][0, :, :d], traj["velocity/value"][0, :, :d]
-        ckpt = read_checkpoint(f[GROUP], 0)
-        return ckpt["position"], ckpt["velocity"]
+        if "h5md" not in f:
+            ckpt = read_checkpoint(f[GROUP], 0)
+            return ckpt["position"], ckpt["velocity"]
+        traj = f["particles/trajectory"]
+        d = int(f["parameters/scene"].attrs["dimension"])
+        x, v = traj["position/value"][0, :, :d], traj["velocity/value"][0, :, :d]
+        if not isinstance(traj["id"], h5py.Group):
+            return x, v
+        ids = traj["id/value"][0]
+        m = _particle_field(traj, "mass", 0)
+    held = ids >= 0
+    if len(np.unique(ids[held])) == int(np.sum(held)):  # one row per id: the rows themselves
+        x0, v0 = np.full((ids.max() + 1, d), np.nan), np.full((ids.max() + 1, d), np.nan)
+        x0[ids[held]], v0[ids[held]] = x[held], v[held]
+        return x0, v0
+    n = int(ids.max()) + 1
+    w = np.bincount(ids[held], weights=m[held], minlength=n)
+    x0 = np.stack([np.bincount(ids[held], weights=m[held] * x[held, k], minlength=n)
+                   for k in range(d)], axis=1) / w[:, None]
+    v0 = np.stack([np.bincount(ids[held], weights=m[held] * v[held, k], minlength=n)
+                   for k in range(d)], axis=1) / w[:, None]
+    return x0, v0
 
 
 def _vec(v) -> str:

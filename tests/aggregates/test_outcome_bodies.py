@@ -406,3 +406,36 @@ def test_the_cell_grid_finds_the_outcomes_all_pairs_find():
         runs.append(g.events[:g.n_events, :2])
     assert len(runs[0]) > 5
     np.testing.assert_allclose(runs[1], runs[0], rtol=1e-9)  # times (round-off) and regimes
+
+
+def test_hsim_info_traces_a_body_to_the_initial_bodies_and_counts_only_held_rows(tmp_path):
+    """``hsim info --genealogy`` gives an initial body's centre of mass and its velocity (its
+    genealogy id is a body, not a sphere row), and the aggregate summary counts only the rows
+    a body holds (spare rows have body −1)."""
+    from hsim.io.info import aggregate_info, genealogy_text
+    sc = swarm(until=12.0)
+    sc["output"] = {"path": str(tmp_path / "run.h5"), "every": 1.0}
+    sim = hsim.Simulation(sc)
+    sim.attach_output()
+    sim.run(until=12.0)
+    sim.close()
+    g = sim.engine.genealogy
+    text = genealogy_text(tmp_path / "run.h5", g.next_id - 1)
+    shown = 0
+    for line in text.splitlines():
+        if line.strip().startswith("particle "):
+            k = int(line.split()[1].rstrip(":"))
+            x0 = np.mean(np.array(sc["particles"][k]["position"]), axis=0)  # equal masses
+            v0 = np.array(sc["particles"][k]["velocity"][0])
+            got = line.split("x0 = (")[1].split(")")[0]
+            np.testing.assert_allclose([float(c) for c in got.split(",")], x0, rtol=1e-3)
+            got = line.split("v0 = (")[1].split(")")[0]
+            np.testing.assert_allclose([float(c) for c in got.split(",")], v0, rtol=1e-3,
+                                       atol=1e-4)
+            shown += 1
+    assert shown >= 2
+    info = aggregate_info(tmp_path / "run.h5")
+    held = int(np.sum(sim.engine.a.owner >= 0))
+    assert info["n_spheres"] == held < len(sim.engine.a.owner)
+    assert info["n_bodies"][-1] == sim.engine.n_bodies
+    assert info["mean_cluster_size"][-1] == pytest.approx(held / sim.engine.n_bodies)
