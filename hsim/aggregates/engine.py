@@ -731,10 +731,10 @@ def run(X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
         t = hkey[0]
         if math.isnan(t):
             return INVALID
+        if done >= budget:  # before the time: a spent budget ends the run though no event is left
+            return BUDGET
         if not t < t_end:
             return REACHED
-        if done >= budget:
-            return BUDGET
         code = ev_code[i]
         again = i
         other = -1

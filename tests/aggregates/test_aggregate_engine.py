@@ -567,3 +567,17 @@ def test_set_gravity_refusals():
     sim.set_gravity({"G": 1.0, "method": "direct", "dt": 0.1})
     with pytest.raises(ValueError, match="has gravity already"):
         sim.set_gravity({"G": 1.0, "method": "direct", "dt": 0.1})
+
+
+def test_a_run_by_event_count_ends_though_no_event_is_left():
+    """Two rods that stick into one body leave no event ever after: ``run(events=1)`` ends at
+    that contact (the spent budget comes before the empty queue), as it does for spheres."""
+    groups = [{"position": [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]],
+               "velocity": [[0.0, 0.0, 0.0]] * 3, "radius": 0.5, "body": 0},
+              {"position": [[2.3, 1.9, 0.2], [3.3, 1.9, 0.2]],
+               "velocity": [[-0.05, -0.2, 0.01]] * 2, "radius": 0.5, "body": 1}]
+    sim = Simulation({"dimension": 3, "particles": groups, "collisions": {"model": "stick"},
+                      "run": {"until": 20.0}})
+    sim.run(events=1)
+    assert sim.engine.n_bodies == 1 and 0.0 < sim.time < 20.0
+    assert sim.summary()["collisions"] == 1
