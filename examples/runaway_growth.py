@@ -34,8 +34,8 @@ Measured on a shared two-core machine (20 orbits, N = 1000, f = 10): hsim 0.56 s
 ``merge`` and direct gravity, REBOUND 6.8 s per orbit at the kick step and 10 s at a quarter of
 it (``--rebound-substeps 4``). (The swarm moves in a bulk flow: each planetesimal at the
 orbital speed, slowly against its neighbours, so hsim sizes its neighbour skins for about ten
-neighbours, :func:`hsim.engine.system.bulk_skin_factor`, instead of half a radius, which took
-83 s per orbit in refreshes alone.) At ``f = 10`` an impact at the escape speed crosses more
+neighbours, :func:`hsim.engine.system.bulk_skin_factor`: with a skin of half a radius the
+refreshes alone would take 83 s per orbit.) At ``f = 10`` an impact at the escape speed crosses more
 than a diameter in one kick step, so REBOUND, which finds a collision only if the spheres
 overlap at the end of a step, misses most of them: 165 mergers at the kick step, 483 at a
 quarter of it, while hsim found 723 contacts (mergers, and bounces above the escape speed).
