@@ -30,9 +30,10 @@ Run::
     python examples/runaway_growth.py --quick --json runaway.json     # N = 300, f = 20: seconds, once compiled
     python examples/runaway_growth.py --json runaway.json             # N = 1000, f = 10, 20 orbits
 
-Measured on a shared two-core machine (20 orbits, N = 1000, f = 10): hsim 0.56 s per orbit with
-``merge`` and direct gravity, REBOUND 6.8 s per orbit at the kick step and 10 s at a quarter of
-it (``--rebound-substeps 4``). (The swarm moves in a bulk flow: each planetesimal at the
+Measured on a shared two-core machine (20 orbits, N = 1000, f = 10; wall time, one run): hsim
+0.80 s per orbit with ``merge`` and direct gravity and 1.20 s with ``leinhardt_stewart``,
+REBOUND 1.35 s per orbit at the kick step and 1.51 s at a quarter of it
+(``--rebound-substeps 4``). (The swarm moves in a bulk flow: each planetesimal at the
 orbital speed, slowly against its neighbours, so hsim sizes its neighbour skins for about ten
 neighbours, :func:`hsim.engine.system.bulk_skin_factor`: with a skin of half a radius the
 refreshes alone would take 83 s per orbit.) At ``f = 10`` an impact at the escape speed crosses more
@@ -42,10 +43,9 @@ quarter of it, while hsim found 723 contacts (mergers, and bounces above the esc
 With merge, hsim and REBOUND at the finer step agree on the growth: ``m_max`` from 5 to 23
 initial masses, ``m_max/⟨m⟩`` from 4.2 to 12.8 (11.9), tail slope ``α`` from 3.6 to 1.6
 (1.6); hsim ``always`` (REBOUND's rule) merged 464 times (REBOUND at the finer step 483),
-``m_max`` 27 initial masses, ``α`` 1.5, at 0.44 s per orbit. The Leinhardt–Stewart run
-(0.74 s per orbit): 219 mergers, 93 partial accretions, 162 hit-and-runs, 2.5 initial masses
+``m_max`` 27 initial masses, ``α`` 1.5. The Leinhardt–Stewart run: 219 mergers, 93 partial accretions, 162 hit-and-runs, 2.5 initial masses
 of debris, ``m_max`` from 4 to 22 initial masses, ``m_max/⟨m⟩`` from 3.5 to 14.9, ``α`` from
-3.3 to 1.9. At ``f = 20`` (``--quick``: hsim 0.20 s per orbit with ``merge``, REBOUND 0.06)
+3.3 to 1.9. At ``f = 20`` (``--quick``: hsim 0.19 s per orbit with ``merge``, REBOUND 0.10)
 REBOUND's step resolves the contacts and the counts agree (185 and hsim ``always``'s 195).
 
 (REBOUND rows need ``rebound`` importable by the same Python; without it they are skipped.)
