@@ -10,6 +10,7 @@ from hsim.cli import main
 from hsim.genealogy import Genealogy, family, trace
 from hsim.io import read_genealogy, save_checkpoint
 from hsim.io.checkpoint import GROUP, checkpoint_count, open_for_read, read_checkpoint
+from written_runs import whole_and_resumed, written
 
 
 def cloud(law="threshold", until=10.0):
@@ -105,20 +106,8 @@ def same_run(a, b):
 
 def test_a_resumed_run_continues_the_genealogy_bit_for_bit(tmp_path):
     sc = cloud(until=8.0)  # events from t = 1.4 to 3.6
-    sc["output"] = {"path": str(tmp_path / "whole.h5"), "every": 0.5, "checkpoint_every": 1.0}
-    whole = hsim.Simulation(sc)
-    whole.attach_output()
-    whole.run(until=8.0)
-    whole.close()
-    sc["output"]["path"] = str(tmp_path / "part.h5")
-    part = hsim.Simulation(sc)
-    part.attach_output()
-    part.run(until=2.0)
-    part.close()
-    resumed = hsim.Simulation.from_checkpoint(tmp_path / "part.h5")
-    resumed.attach_output(tmp_path / "part.h5", resume=True)
-    resumed.run(until=8.0)
-    resumed.close()
+    sc["output"] = {"every": 0.5, "checkpoint_every": 1.0}
+    whole, part, resumed = whole_and_resumed(sc, 2.0, 8.0, tmp_path)
     assert whole.genealogy.n_events > part.genealogy.n_events > 0
     same_run(whole, resumed)
     n = whole.genealogy.n_events
@@ -147,11 +136,8 @@ def test_a_swarm_with_gravity_restarted_from_a_checkpoint_ends_as_the_whole_run(
 
 def test_hsim_info_traces_a_body(tmp_path, capsys):
     sc = cloud(until=10.0)
-    sc["output"] = {"path": str(tmp_path / "run.h5"), "every": 1.0}
-    sim = hsim.Simulation(sc)
-    sim.attach_output()
-    sim.run(until=10.0)
-    sim.close()
+    sc["output"] = {"every": 1.0}
+    sim = written(sc, 10.0, tmp_path / "run.h5")
     g = read_genealogy(tmp_path / "run.h5")
     body = int(np.flatnonzero((g.ended == -1) & (g.born >= 0))[0])
     assert main(["info", str(tmp_path / "run.h5"), "--genealogy", str(body)]) == 0

@@ -12,6 +12,7 @@ from hsim.genealogy import family
 from hsim.outcome import (Fragmentation, OutcomeRule, ParticleView, Products, RigidContact,
                           apply, fragment)
 from hsim.scene import load_scene
+from written_runs import whole_and_resumed, written
 
 KAPPA = 0.4
 
@@ -313,20 +314,8 @@ def test_a_body_run_resumed_from_a_checkpoint_ends_in_the_bits_of_the_whole_run(
 
 def test_a_body_run_with_a_trajectory_resumes_bit_for_bit(tmp_path):
     sc = swarm(until=12.0)
-    sc["output"] = {"path": str(tmp_path / "whole.h5"), "every": 1.0, "checkpoint_every": 2.0}
-    whole = hsim.Simulation(sc)
-    whole.attach_output()
-    whole.run(until=12.0)
-    whole.close()
-    sc["output"]["path"] = str(tmp_path / "part.h5")
-    part = hsim.Simulation(sc)
-    part.attach_output()
-    part.run(until=4.0)
-    part.close()
-    resumed = hsim.Simulation.from_checkpoint(tmp_path / "part.h5")
-    resumed.attach_output(tmp_path / "part.h5", resume=True)
-    resumed.run(until=12.0)
-    resumed.close()
+    sc["output"] = {"every": 1.0, "checkpoint_every": 2.0}
+    whole, _, resumed = whole_and_resumed(sc, 4.0, 12.0, tmp_path)
     assert whole.engine.genealogy.n_events > 3
     _same(whole, resumed)
 
@@ -414,11 +403,8 @@ def test_hsim_info_traces_a_body_to_the_initial_bodies_and_counts_only_held_rows
     a body holds (spare rows have body −1)."""
     from hsim.io.info import aggregate_info, genealogy_text
     sc = swarm(until=12.0)
-    sc["output"] = {"path": str(tmp_path / "run.h5"), "every": 1.0}
-    sim = hsim.Simulation(sc)
-    sim.attach_output()
-    sim.run(until=12.0)
-    sim.close()
+    sc["output"] = {"every": 1.0}
+    sim = written(sc, 12.0, tmp_path / "run.h5")
     g = sim.engine.genealogy
     text = genealogy_text(tmp_path / "run.h5", g.next_id - 1)
     shown = 0
