@@ -86,19 +86,27 @@ def check(pv, pr):
     assert np.all(pr.mass > 0) and pr.debris_mass >= 0
 
 
-@pytest.mark.parametrize("dim", [2, 3])
-def test_leinhardt_stewart_impacts_keep_mass_momentum_and_angular_momentum(dim):
-    rng = np.random.default_rng(11 + dim)
-    rule = OutcomeRule("leinhardt_stewart", ls.Params(), 2e-3, 8, 1.1)
+def checked_impacts(rng, rule, count, dim, G, v_scale):
+    """``count`` random impacts under ``rule``, each checked (:func:`check`): the regimes seen,
+    the impacts that broke the pair (neither kept whole nor merged) and those of them that
+    gained kinetic energy."""
     seen, broken, gained = set(), 0, 0
-    for _ in range(1200):
-        pv = impact(rng, dim, 1.0, math.sqrt(2.0 * 5.0 / 1.5))
+    for _ in range(count):
+        pv = impact(rng, dim, G, v_scale)
         pr = fragment(0, 1, pv, rule)
         check(pv, pr)
         seen.add(pr.regime)
         if not pr.keeps_ids and pr.regime != laws.MERGE:
             broken += 1
             gained += pr.kinetic_lost < 0
+    return seen, broken, gained
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_leinhardt_stewart_impacts_keep_mass_momentum_and_angular_momentum(dim):
+    rng = np.random.default_rng(11 + dim)
+    rule = OutcomeRule("leinhardt_stewart", ls.Params(), 2e-3, 8, 1.1)
+    seen, broken, gained = checked_impacts(rng, rule, 1200, dim, 1.0, math.sqrt(2.0 * 5.0 / 1.5))
     assert seen == {laws.MERGE, laws.PARTIAL_ACCRETION, laws.HIT_AND_RUN, laws.EROSION,
                     laws.SUPERCATASTROPHIC}
     assert gained <= 0.01 * broken  # see test_the_pieces_carry_the_residual_at_least_energy
@@ -109,15 +117,7 @@ def test_threshold_impacts_keep_mass_momentum_and_angular_momentum(dim):
     rng = np.random.default_rng(5 + dim)
     rule = OutcomeRule("threshold", th.Params(q_bounce=0.5, q_crater=3.0, q_fragment=10.0,
                                               e=0.3, e_t=0.5), 1e-2, 6, 1.1, ejection_speed=0.5)
-    seen, broken, gained = set(), 0, 0
-    for _ in range(800):
-        pv = impact(rng, dim, None, 3.0)
-        pr = fragment(0, 1, pv, rule)
-        check(pv, pr)
-        seen.add(pr.regime)
-        if not pr.keeps_ids and pr.regime != laws.MERGE:
-            broken += 1
-            gained += pr.kinetic_lost < 0
+    seen, broken, gained = checked_impacts(rng, rule, 800, dim, None, 3.0)
     assert seen == {laws.MERGE, laws.BOUNCE, laws.CRATER, laws.FRAGMENT}
     assert gained <= 0.01 * broken  # see test_the_pieces_carry_the_residual_at_least_energy
 

@@ -9,8 +9,7 @@ from hsim import laws
 from hsim.cli import main
 from hsim.genealogy import Genealogy, family, trace
 from hsim.io import read_genealogy, save_checkpoint
-from hsim.io.checkpoint import GROUP, checkpoint_count, open_for_read, read_checkpoint
-from written_runs import whole_and_resumed, written
+from written_runs import checkpoints, whole_and_resumed, written
 
 
 def cloud(law="threshold", until=10.0):
@@ -119,13 +118,9 @@ def test_a_swarm_with_gravity_restarted_from_a_checkpoint_ends_as_the_whole_run(
     """With gravity a checkpoint sits on a kick, which the run takes anyway: a run restarted
     from one of the trajectory's checkpoints ends in the bits of the run that wrote it."""
     sc = cloud("leinhardt_stewart", until=3.0)
-    sc["output"] = {"path": str(tmp_path / "whole.h5"), "every": 0.5, "checkpoint_every": 1.0}
-    whole = hsim.Simulation(sc)
-    whole.attach_output()
-    whole.run(until=3.0)
-    whole.close()
-    with open_for_read(tmp_path / "whole.h5") as f:
-        rows = [read_checkpoint(f[GROUP], k) for k in range(checkpoint_count(f[GROUP]))]
+    sc["output"] = {"every": 0.5, "checkpoint_every": 1.0}
+    whole = written(sc, 3.0, tmp_path / "whole.h5")
+    rows = checkpoints(tmp_path / "whole.h5")
     ckpt = min(rows, key=lambda c: abs(c["time"] - 2.0))  # events from t = 1.1 to 2.2
     save_checkpoint(tmp_path / "t2.ckpt", ckpt)
     resumed = hsim.Simulation.from_checkpoint(tmp_path / "t2.ckpt")
@@ -211,8 +206,7 @@ def test_bounces_are_events_that_keep_their_bodies(tmp_path, capsys):
     pair = t["parents"][kept[-1]]
     assert f"event {kept[-1]}: " in out and f"bounce  v = " in out and f"{pair} -> {pair}" in out
     # a run resumed from a checkpoint logs the same bounces, bit for bit
-    with open_for_read(tmp_path / "run.h5") as h:
-        rows = [read_checkpoint(h[GROUP], k) for k in range(checkpoint_count(h[GROUP]))]
+    rows = checkpoints(tmp_path / "run.h5")
     ckpt = next(c for c in rows if 0 < Genealogy.from_checkpoint(c).bounces < g.bounces)
     save_checkpoint(tmp_path / "mid.ckpt", ckpt)
     resumed = hsim.Simulation.from_checkpoint(tmp_path / "mid.ckpt")
@@ -239,8 +233,7 @@ def test_the_event_log_grows_past_the_id_capacity(tmp_path):
     assert f.n_events == g.n_events
     for name, x in g.checkpoint_log().items():
         np.testing.assert_array_equal(f.checkpoint_log()[name], x, err_msg=name)
-    with open_for_read(tmp_path / "run.h5") as h:
-        rows = [read_checkpoint(h[GROUP], k) for k in range(checkpoint_count(h[GROUP]))]
+    rows = checkpoints(tmp_path / "run.h5")
     mid = [c for c in rows if 0 < c["counters"]["genealogy_events"] < g.n_events]
     assert any(c["counters"]["genealogy_events"] > g.capacity for c in mid)
     for c in mid:  # each row holds the prefix of the log it was written with
@@ -264,12 +257,8 @@ def test_without_gravity_a_run_resumed_from_its_file_writes_frames_and_ends_in_i
     if model == "merge":
         sc["collisions"] = {"model": "merge", "merge": "always"}
     sc["output"] = {"path": str(tmp_path / "whole.h5"), "every": 0.5, "checkpoint_every": 1.0}
-    whole = hsim.Simulation(sc)
-    whole.attach_output()
-    whole.run(until=8.0)
-    whole.close()
-    with open_for_read(tmp_path / "whole.h5") as f:
-        rows = [read_checkpoint(f[GROUP], k) for k in range(checkpoint_count(f[GROUP]))]
+    whole = written(sc, 8.0, tmp_path / "whole.h5")
+    rows = checkpoints(tmp_path / "whole.h5")
     ckpt = min(rows, key=lambda c: abs(c["time"] - 2.0))  # events from t = 1.4 to 4.6
     resumed = hsim.Simulation(sc, _checkpoint=ckpt)
     resumed.attach_output(tmp_path / "resumed.h5")

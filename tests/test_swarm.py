@@ -10,7 +10,7 @@ import pytest
 import hsim
 from hsim.genealogy import family, trace
 from hsim.io import save_checkpoint
-from hsim.io.checkpoint import GROUP, checkpoint_count, open_for_read, read_checkpoint
+from written_runs import checkpoints, written
 
 GM = 4 * math.pi ** 2  # AU³/yr²: one solar mass
 
@@ -46,14 +46,9 @@ def same_end(a, b, genealogy=True):
 @pytest.mark.parametrize("model", ["outcome", "merge"])
 def test_a_restarted_swarm_ends_in_the_bits_of_the_whole_run(tmp_path, model):
     sc = swarm(2.0, model)
-    sc["output"] = {"path": str(tmp_path / "whole.h5"), "every": 0.25, "checkpoint_every": 0.5}
-    whole = hsim.Simulation(sc)
-    whole.attach_output()
-    whole.run(until=2.0)
-    whole.close()
-    with open_for_read(tmp_path / "whole.h5") as f:
-        rows = [read_checkpoint(f[GROUP], k) for k in range(checkpoint_count(f[GROUP]))]
-    ckpt = min(rows, key=lambda c: abs(c["time"] - 0.5))
+    sc["output"] = {"every": 0.25, "checkpoint_every": 0.5}
+    whole = written(sc, 2.0, tmp_path / "whole.h5")
+    ckpt = min(checkpoints(tmp_path / "whole.h5"), key=lambda c: abs(c["time"] - 0.5))
     save_checkpoint(tmp_path / "half.ckpt", ckpt)
     resumed = hsim.Simulation.from_checkpoint(tmp_path / "half.ckpt")
     n_at_restart = len(resumed.state["mass"])

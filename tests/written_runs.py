@@ -1,6 +1,7 @@
-"""Runs written to a trajectory: one run, and a run beside the same run stopped and resumed
-from its file."""
+"""Runs written to a trajectory: one run, its checkpoints, and a run beside the same run
+stopped and resumed from its file."""
 import hsim
+from hsim.io.checkpoint import GROUP, checkpoint_count, open_for_read, read_checkpoint
 
 
 def written(sc, until, path):
@@ -23,3 +24,9 @@ def whole_and_resumed(sc, t_mid, t_end, tmp_path):
     resumed.run(until=t_end)
     resumed.close()
     return whole, part, resumed
+
+
+def checkpoints(path):
+    """Every checkpoint row the file ``path`` holds, in the order written."""
+    with open_for_read(path) as f:
+        return [read_checkpoint(f[GROUP], k) for k in range(checkpoint_count(f[GROUP]))]
