@@ -236,28 +236,36 @@ def fragment(a, b, p, rule, normal=None):
     angle = math.degrees(math.asin(b_imp))
     res = rule.decide(float(p.mass[a]), float(p.mass[b]), float(p.rad[a]), float(p.rad[b]),
                       speed, b_imp, p.G)
+    whole = _kept_whole(res, rule)
     if p.rigid:
-        return _rigid(a, b, d, w, p, rule, res, speed, angle)
+        return _rigid(a, b, d, w, p, rule, res, speed, angle, whole)
     if res.regime == laws.MERGE:
         return _merged(a, b, p, res.regime, speed, angle)
-    if res.regime == laws.BOUNCE:
-        return _bounced(a, b, d, p, rule.params.e, rule.params.e_t, laws.BOUNCE, speed, angle)
-    if res.regime == laws.HIT_AND_RUN and res.m_rest == 0.0:  # the projectile intact too
-        return _bounced(a, b, d, p, 1.0, 1.0, laws.HIT_AND_RUN, speed, angle)
+    if whole is not None:
+        return _bounced(a, b, d, p, *whole, speed, angle)
     return _broken(a, b, d, w, p, rule, res, speed, angle) or _merged(a, b, p, laws.MERGE,
                                                                       speed, angle)
 
 
-def _rigid(a, b, d, w, p, rule, res, speed, angle):
-    """The outcome of a contact of rigid bodies (:func:`fragment`): a :class:`RigidContact`
-    for a merger (and for a fragmenting impact whose largest remnant finds no room) or a
-    bounce (the threshold law's ``e``, ``e_t``; a hit-and-run that leaves both whole is the
-    smooth elastic graze, ``e = 1``), else the :class:`Products` of :func:`_broken`."""
+def _kept_whole(res, rule):
+    """``(e, e_t, regime)`` of an impact both bodies survive whole, or None: the threshold
+    law's bounce (its ``e``, ``e_t``), or a hit-and-run that leaves the projectile whole too,
+    the smooth elastic graze (``e = e_t = 1``)."""
     if res.regime == laws.BOUNCE:
-        return RigidContact(a, b, False, rule.params.e, rule.params.e_t, laws.BOUNCE, speed,
-                            angle)
+        return rule.params.e, rule.params.e_t, laws.BOUNCE
     if res.regime == laws.HIT_AND_RUN and res.m_rest == 0.0:
-        return RigidContact(a, b, False, 1.0, 1.0, laws.HIT_AND_RUN, speed, angle)
+        return 1.0, 1.0, laws.HIT_AND_RUN
+    return None
+
+
+def _rigid(a, b, d, w, p, rule, res, speed, angle, whole):
+    """The outcome of a contact of rigid bodies (:func:`fragment`): a :class:`RigidContact`
+    for a merger (and for a fragmenting impact whose largest remnant finds no room) or an
+    impact both survive whole (``whole``, :func:`_kept_whole`), else the :class:`Products` of
+    :func:`_broken`."""
+    if whole is not None:
+        e, e_t, regime = whole
+        return RigidContact(a, b, False, e, e_t, regime, speed, angle)
     if res.regime != laws.MERGE:
         products = _broken(a, b, d, w, p, rule, res, speed, angle)
         if products is not None:
