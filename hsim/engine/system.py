@@ -303,23 +303,41 @@ def bulk_skin_factor(pos, vel, rad):
     if n < BULK_MIN or pos.shape[1] == 1 or not np.all(rad > 0):
         return 0.0
     rows = np.arange(0, n, -(-n // BULK_SAMPLES))
+    order = np.argsort(pos[:, 0], kind="stable")
+    xs = pos[order, 0]
+    w = (xs[-1] - xs[0]) * k / n  # a slab holding about 2k rows if they spread evenly in x
     ratio = np.empty(len(rows))
     f = np.empty(len(rows))
-    for c in range(0, len(rows), 8):  # a few rows of distances at a time: 8 N floats
-        sample = rows[c:c + 8]
-        d2 = np.sum((pos[None, :, :] - pos[sample, None, :]) ** 2, axis=2)
-        d2[np.arange(len(sample)), sample] = np.inf
-        near = np.argpartition(d2, k - 1, axis=1)[:, :k]
-        dk = np.sqrt(np.take_along_axis(d2, near, axis=1).max(axis=1))
-        dv = vel[near] - vel[sample, None, :]
-        spread = np.sqrt(np.mean(np.sum(dv * dv, axis=2), axis=1))
-        speed = np.sqrt(np.sum(vel[sample] ** 2, axis=1))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio[c:c + 8] = np.where(speed > 0, speed / spread, 0.0)
-        f[c:c + 8] = dk / (2.0 * rad[sample]) - 1.0
+    for c, i in enumerate(rows):
+        near, dk2 = _nearest(pos, order, xs, i, k, w)
+        dv = vel[near] - vel[i]
+        spread = np.sqrt(np.mean(np.sum(dv * dv, axis=1)))
+        speed = np.sqrt(np.sum(vel[i] ** 2))
+        ratio[c] = speed / spread if speed > 0 and spread > 0 else (np.inf if speed > 0 else 0.0)
+        f[c] = np.sqrt(dk2) / (2.0 * rad[i]) - 1.0
     if not np.median(ratio) > BULK_FLOW:
         return 0.0
     return float(max(OPEN_SKIN, np.median(f)))
+
+
+def _nearest(pos, order, xs, i, k, w):
+    """``(rows, d²)``: the ``k`` rows nearest to row ``i`` (not ``i``) and the squared distance
+    of the farthest of them, from the rows of a slab ``|x − x_i| ≤ w`` (``order`` sorts the
+    rows by x, ``xs`` their x), doubled until the ``k``-th lies within ``w``: a row outside is
+    then farther than every one found."""
+    n = len(xs)
+    while True:
+        lo = np.searchsorted(xs, pos[i, 0] - w, "left")
+        hi = np.searchsorted(xs, pos[i, 0] + w, "right")
+        if hi - lo > k or hi - lo == n:
+            cand = order[lo:hi]
+            d2 = np.sum((pos[cand] - pos[i]) ** 2, axis=1)
+            d2[cand == i] = np.inf
+            near = np.argpartition(d2, k - 1)[:k]
+            dk2 = float(d2[near].max())
+            if dk2 <= w * w or hi - lo == n:
+                return cand[near], dk2
+        w *= 2.0
 
 
 def choose_lead(rad, skin, L, bc):
