@@ -339,7 +339,8 @@ def _broken(a, b, d, w, p, rule, res, speed, angle):
     p_debris = np.zeros(3)
     p_debris[:dim] = debris * V
     l_debris = merging._cross3(X[None, :], (debris * V)[None, :], dim)[0] + l_share
-    dw = None if p.G is None else _potential_change(rows, pos, masses, p)
+    # rigid bodies: the engine books W over the member spheres (hsim.aggregates.outcomes)
+    dw = None if p.G is None or p.rigid else _potential_change(rows, pos, masses, p)
     return Products(rows, pos, vel, radii, masses, spin, k_before - k_after, res.regime, speed,
                     angle, debris, p_debris, l_debris, dw)
 

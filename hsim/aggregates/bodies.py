@@ -27,7 +27,9 @@ Dullweber, Leimkuhler & McLachlan (1997) with exact free flights, so the energy 
 ``W = −G Σ_{k<l, different bodies} m_k m_l/r_kl``; the pairs inside bodies
 (``internal_potential_energy``) are constant between merges, and a merge moves the pairs
 between the two bodies from ``W`` into it, so the conserved total is
-``K + W + W_int + E_dissipated``.
+``K + W + W_int + E_dissipated``. With ``collisions.model: outcome`` the kicks skip the free
+sphere rows, and a fragmenting impact books its change of ``W + W_int`` (and of the fields'
+potential) as ``energy_merged``, which the total adds (:mod:`.outcomes`).
 
 Example::
 
@@ -217,6 +219,7 @@ class BodyEngine(BodyOutcomes):
     """
 
     name = "aggregate"
+    free_rows = False  # an outcome run: rows no body holds (mass 0) are skipped by the kicks
     writing = False  # a trajectory is attached (set by the driver): set_gravity refuses then
 
     def __init__(self, scene, particles, checkpoint=None, *, loop=None, resolver=None,
@@ -233,6 +236,7 @@ class BodyEngine(BodyOutcomes):
         self._history = []
         ck = checkpoint
         outcome = sc.collisions.model == "outcome"  # hsim.aggregates.outcomes
+        self.free_rows = outcome  # rows no body holds: the kicks pass them by
         if ck is None and outcome:
             p = particles
             n0 = len(p.position)
@@ -552,8 +556,7 @@ class BodyEngine(BodyOutcomes):
         _refuse_contacts(scene)
         g = _body_kick(scene)
         pos, _ = self._members()
-        self.energy_initial += g.potential_energy(pos[:, :self.dim], self.sphere_mass,
-                                                  self.time)
+        self.energy_initial += g.potential_energy(*self._kick_rows(pos), self.time)
         self.scene = scene
         self.kick = self.gravity = g
 
@@ -690,11 +693,13 @@ class BodyEngine(BodyOutcomes):
         ``kinetic_energy`` is translational + rotational; ``total_energy`` is that plus, with
         gravity, ``potential_energy`` (between bodies) and ``internal_potential_energy`` (inside
         bodies; module docstring); ``energy_error`` is
-        ``(E_total + E_dissipated − E_0)/|E_0|``. ``angular_momentum`` is the total orbital + spin
-        angular momentum about the origin (3-vector; in a periodic box of unwrapped centres,
-        less the image bookkeeping of :mod:`.engine`), and ``angular_momentum_error`` is
-        ``max_k |L_k − L_0,k|`` over ``Σ_b |X_b × m_b V_b| + |L_b|`` (the larger of its value at
-        the start and now); ``momentum_drift`` is ``max_k |P_k − P_0,k|`` over the scale fixed at the start
+        ``(E_total + E_dissipated + E_merged − E_field_work − E_0)/|E_0|`` (``energy_merged``
+        of an outcome run, :mod:`.outcomes`; the work of fields on paths).
+        ``angular_momentum`` is the total orbital + spin angular momentum about the origin
+        (3-vector; in a periodic box of unwrapped centres, less the image bookkeeping of
+        :mod:`.engine`), and ``angular_momentum_error`` is ``max_k |L_k − L_0,k|`` over
+        ``Σ_b |X_b × m_b V_b| + |L_b|`` (the larger of its value at the start and now);
+        ``momentum_drift`` is ``max_k |P_k − P_0,k|`` over the scale fixed at the start
         (:meth:`_momentum_reference`).
         ``max_overlap`` is the largest ``1 − r/(r_i + r_j)`` over spheres of different bodies
         (all pairs, skipped with ``overlap=False``). Everything is taken at absolute time ``t``
@@ -727,7 +732,7 @@ class BodyEngine(BodyOutcomes):
         k = self.kick
         if k is not None:
             pos, _ = self._members(a)
-            w_all = k.potential_energy(pos[:, :self.dim], self.sphere_mass, t)
+            w_all = k.potential_energy(*self._kick_rows(pos, a), t)
             w_int = 0.0 if self.gravity is None else float(E.internal_potential(
                 pos, self.sphere_mass, a.alive, a.start, a.cnt, a.pool_sph, self.gravity.G))
             d["potential_energy"] = w_all - w_int
@@ -736,10 +741,11 @@ class BodyEngine(BodyOutcomes):
             d["gravity_kicks"] = k.kicks
             d["gravity_step"] = k.step
             if k.moving:  # the energy fields on paths gave the spheres so far
-                d["field_work"] = k.work(pos[:, :self.dim], self.sphere_mass, t)
+                d["field_work"] = k.work(*self._kick_rows(pos, a), t)
         if hasattr(self, "energy_initial"):
             e0 = self.energy_initial
-            e_net = d["total_energy"] + d["energy_dissipated"] - d.get("field_work", 0.0)
+            e_net = (d["total_energy"] + d["energy_dissipated"] + d.get("energy_merged", 0.0)
+                     - d.get("field_work", 0.0))
             d["energy_error"] = (e_net - e0) / abs(e0) if e0 else 0.0
             d["momentum_drift"] = (float(np.max(np.abs(P_ - self.momentum_initial), initial=0.0))
                                    / self.momentum_scale)
@@ -853,14 +859,29 @@ class BodyEngine(BodyOutcomes):
     # -- kicks (self-gravity and fields) -------------------------------------------------------
     def _body_forces(self, pos, t, a=None):
         """``(F, τ)`` per body slot from the member accelerations at ``pos`` ``(N, 3)`` at
-        time ``t`` (the sum over the kick's terms)."""
+        time ``t`` (the sum over the kick's terms, on the rows of :meth:`_kick_rows`)."""
+        a = self.a if a is None else a
         acc = np.zeros((self.n, 3))
-        acc[:, :self.dim] = self.kick.accelerations(pos[:, :self.dim], self.sphere_mass, t)
+        if self.free_rows:
+            held = a.owner >= 0
+            acc[held, :self.dim] = self.kick.accelerations(pos[held, :self.dim],
+                                                           self.sphere_mass[held], t)
+        else:
+            acc[:, :self.dim] = self.kick.accelerations(pos[:, :self.dim], self.sphere_mass, t)
         F = np.zeros((self.n, 3))
         T = np.zeros((self.n, 3))
-        a = self.a if a is None else a
         E.body_forces(pos, acc, self.sphere_mass, a.X, a.alive, a.start, a.cnt, a.pool_sph, F, T)
         return F, T
+
+    def _kick_rows(self, pos, a=None):
+        """``(positions (n, d), masses)`` of the spheres the kick terms act on: every row, or,
+        in a run with free rows (:attr:`free_rows`), the rows a body holds (a free row has mass
+        0 at the origin: it pulls nothing, has no place in a tree or a step rule, and a body
+        sums no acceleration of it)."""
+        if not self.free_rows:
+            return pos[:, :self.dim], self.sphere_mass
+        held = (self.a if a is None else a).owner >= 0
+        return pos[held, :self.dim], self.sphere_mass[held]
 
     def _kick(self, F, T, h):
         """``V_b += F_b/m_b · h``, ``L_b += τ_b · h`` for every live body."""
@@ -879,7 +900,7 @@ class BodyEngine(BodyOutcomes):
         pos, _ = self._members()
         F, T = g.cached if g.cached is not None else self._body_forces(pos, self.time)
         g.cached = None
-        g.begin_step(self.time, pos[:, :self.dim], self.sphere_mass)
+        g.begin_step(self.time, *self._kick_rows(pos))
         self._kick(F, T, 0.5 * g.step)
         self._predict_all(self.time)
 
@@ -891,7 +912,7 @@ class BodyEngine(BodyOutcomes):
         F, T = self._body_forces(pos, self.time)
         g.cached = (F, T)
         self._kick(F, T, 0.5 * g.step)
-        g.end_step(self.time, pos[:, :self.dim], self.sphere_mass)
+        g.end_step(self.time, *self._kick_rows(pos))
 
     # -- output and checkpoints --------------------------------------------------------------
     def output_layout(self):

@@ -27,7 +27,22 @@ The engine then predicts every body afresh (and lays its cell grid out again). S
 fixed at the run's capacity ``collisions.max_particles`` (default four times the initial
 count), so that frames and checkpoints keep one shape: a row no body holds has ``owner`` −1,
 mass and radius 0; a new piece takes a free row, and its body the slot of that row (the slot
-of a body is always the row of one of its spheres, so a free row's slot is free).
+of a body is always the row of one of its spheres, so a free row's slot is free). The kicks of
+self-gravity and fields act on the held rows only (:meth:`~hsim.aggregates.bodies.BodyEngine.
+_kick_rows`): a free row pulls nothing, gets no acceleration and has no place in a tree or a
+step rule.
+
+**Potential energy** (``gravity``, ``fields``; ``docs/theory.md`` §7). The potential
+``W = −G Σ_{k<l} m_k m_l/r_kl + Σ_k m_k Φ(x_k)`` is a sum over member spheres. A merger or a
+bounce leaves every sphere where it is, so ``W`` keeps its value (a merger moves the pairs
+between the two bodies from ``potential_energy`` into ``internal_potential_energy``). A
+fragmenting impact replaces the members of both bodies by pieces at new places, with new
+masses, and some mass leaves as debris, so ``W`` jumps by
+``ΔW = W_after − W_before``, taken by the kick's own method over every held sphere at the
+impact (what the diagnostics report, self-gravity's pairs inside the parents included);
+``energy_merged −= ΔW``, as the sphere engine books a merger's, so that
+``K + W + E_dissipated + E_merged`` changes only by the integrator's error. Checkpoints carry
+``energy_merged``.
 """
 import numpy as np
 
@@ -46,13 +61,6 @@ def check_outcome_scene(scene):
     if scene.box.kind != "open":
         raise SceneError("box.kind", scene.box.kind, "open for collisions.model outcome on "
                          "rigid bodies (pieces are placed in an open box)")
-    if scene.gravity is not None:
-        raise SceneError("gravity", scene.gravity.model_dump(),
-                         "no gravity for collisions.model outcome on rigid bodies (the "
-                         "potential energy of replaced aggregates is not booked)")
-    if scene.fields:
-        raise SceneError("fields", [f.model_dump() for f in scene.fields],
-                         "no fields for collisions.model outcome on rigid bodies")
 
 
 def pad_particles(p, capacity):
@@ -81,6 +89,7 @@ class BodyOutcomes:
     outcome_rule = None
     genealogy = None
     debris = None
+    energy_merged = 0.0  # −ΔW of the fragmenting impacts so far (module docstring)
     _pending = None
 
     # -- construction ------------------------------------------------------------------------
@@ -124,11 +133,13 @@ class BodyOutcomes:
             self.gid = np.full(self.n, -1, dtype=np.int64)
             self.gid[live] = np.arange(len(live))
             self.debris = np.zeros(7)
+            self.energy_merged = 0.0
         else:
             self.genealogy = Genealogy.from_checkpoint(ckpt)
             self.gid = np.array(ckpt["per_particle"]["agg_gid"], dtype=np.int64)
             acc = ckpt["accumulators"]
             self.debris = np.array([acc[f"debris_{k}"] for k in DEBRIS_NAMES])
+            self.energy_merged = float(acc.get("energy_merged", 0.0))  # none: no gravity
             self.sphere_mass = np.array(self.sphere_mass)  # rows change as pieces come and go
             self.sphere_radius = np.array(self.sphere_radius)
 
@@ -164,7 +175,8 @@ class BodyOutcomes:
         pos, _ = self._members()
         held = a.owner >= 0
         return ParticleView(a.X[:, :dim].copy(), a.V[:, :dim].copy(), req, a.m.copy(), spin,
-                            np.ones(dim), False, self.kappa, None, rigid=True,
+                            np.ones(dim), False, self.kappa,
+                            None if self.gravity is None else self.gravity.G, rigid=True,
                             spin_momentum=a.L.copy(),
                             rotational_energy=E.rotational_energies(a.q, a.L, a.I, a.alive),
                             obstacles=(pos[held, :dim], self.sphere_radius[held],
@@ -175,9 +187,13 @@ class BodyOutcomes:
         compiled contact kernel) or the :class:`hsim.outcome.Products` of a fragmenting impact
         (module docstring); log it, then predict every body afresh."""
         if isinstance(r, RigidContact):
-            self._rigid_contact(r)
-        else:
+            self._rigid_contact(r)  # the spheres stay where they are: W keeps its value
+        elif self.kick is None:
             self._fragments(r)
+        else:
+            w_before = self._potential()
+            self._fragments(r)
+            self.energy_merged -= self._potential() - w_before
         self._pending = None
         self._predict_all(self.time)
 
@@ -212,6 +228,12 @@ class BodyOutcomes:
                  np.zeros(3), np.zeros(3))
         gid[gone] = -1
         gid[keep] = ids[0]
+
+    def _potential(self):
+        """``W`` of every held sphere now, self-gravity's pairs and the fields' ``Σ m Φ``, by
+        the kick's own method (what :meth:`diagnostics` reports; bodies synchronised)."""
+        pos, _ = self._members()
+        return self.kick.potential_energy(*self._kick_rows(pos), self.time)
 
     def _new_ids(self, k):
         ids = self.genealogy.new_ids(k)
@@ -288,6 +310,7 @@ class BodyOutcomes:
         d["momentum"] = d["momentum"] + self.debris[1:1 + self.dim]
         d["angular_momentum"] = d["angular_momentum"] + self.debris[4:7]
         d["debris_mass"] = float(self.debris[0])
+        d["energy_merged"] = self.energy_merged
 
     def _outcome_summary(self, s):
         if self.genealogy is not None:
@@ -304,6 +327,7 @@ class BodyOutcomes:
         ck["counters"].update(g.checkpoint_counters())
         ck["accumulators"].update({f"debris_{k}": float(v)
                                    for k, v in zip(DEBRIS_NAMES, self.debris)})
+        ck["accumulators"]["energy_merged"] = float(self.energy_merged)
         ck["log"] = g.checkpoint_log()
 
     def _outcome_frame_layout(self):

@@ -12,7 +12,7 @@ from hsim.genealogy import family
 from hsim.outcome import (Fragmentation, OutcomeRule, ParticleView, Products, RigidContact,
                           apply, fragment)
 from hsim.scene import load_scene
-from written_runs import whole_and_resumed, written
+from written_runs import checkpoints, whole_and_resumed, written
 
 KAPPA = 0.4
 
@@ -366,7 +366,6 @@ def test_the_outcome_step_on_the_body_engine_is_the_one_apply():
 
 @pytest.mark.parametrize("change, key", [
     ({"box": {"kind": "periodic", "size": [20.0, 20.0, 20.0]}}, "box.kind"),
-    ({"gravity": {"G": 1.0, "dt": 0.01}}, "gravity"),
 ])
 def test_scenes_the_body_engine_cannot_run_with_outcomes_are_refused(change, key):
     sc = swarm(nb=3)
@@ -425,3 +424,185 @@ def test_hsim_info_traces_a_body_to_the_initial_bodies_and_counts_only_held_rows
     assert info["n_spheres"] == held < len(sim.engine.a.owner)
     assert info["n_bodies"][-1] == sim.engine.n_bodies
     assert info["mean_cluster_size"][-1] == pytest.approx(held / sim.engine.n_bodies)
+
+
+# -- gravitating rubble piles ----------------------------------------------------------------
+def _pile(centre, velocity, body, r=0.5):
+    """Seven touching spheres of radius ``r`` and unit mass: one at ``centre``, six along the
+    axes around it."""
+    off = [np.zeros(3)] + [sign * 2.0 * r * e for e in np.eye(3) for sign in (1.0, -1.0)]
+    return {"position": [list(np.asarray(centre) + o) for o in off],
+            "velocity": [list(velocity)] * 7, "radius": r, "mass": 1.0, "body": body}
+
+
+def piles(speed, model="outcome", dt=0.005, GM=None, method="direct", until=1.0,
+          bystander=False):
+    """Two piles 6 apart closing at ``speed`` under their self-gravity (``G = 1``; their
+    mutual escape speed at contact of the equivalent spheres is 3.8), with
+    ``law: leinhardt_stewart`` or ``stick``; with ``GM`` both also circle a central mass
+    ``GM`` at radius 20; ``bystander``: a third pile at rest 6 off the line of impact."""
+    centre, orbit = np.zeros(3), np.zeros(3)
+    if GM:
+        centre[0] = 20.0
+        orbit[1] = np.sqrt(GM / 20.0)
+    groups = [_pile(centre + [-3.0, 0.0, 0.0], orbit + [speed / 2, 0.0, 0.0], 0),
+              _pile(centre + [3.0, 0.0, 0.1], orbit - [speed / 2, 0.0, 0.0], 1)]
+    if bystander:
+        groups.append(_pile(centre + [0.0, 6.0, 0.0], orbit, 2))
+    coll = ({"model": "stick"} if model == "stick" else
+            {"model": "outcome", "law": "leinhardt_stewart", "min_fragment_mass": 0.05})
+    sc = {"dimension": 3, "particles": groups, "collisions": coll,
+          "gravity": {"G": 1.0, "method": method, "theta": 0.5, "dt": dt},
+          "run": {"until": until}}
+    if GM:
+        sc["fields"] = [{"kind": "central_mass", "GM": GM}]
+    return sc
+
+
+def _run(sc):
+    sim = hsim.Simulation(sc)
+    d0 = sim.diagnostics()
+    assert sim.run(until=sc["run"]["until"]) == "completed"
+    return sim, d0, sim.diagnostics()
+
+
+def _regimes(sim):
+    g = sim.engine.genealogy
+    return g.table()["regime"][:g.n_events].astype(int).tolist()
+
+
+def _held_mass(sim):
+    e = sim.engine
+    return float(np.sum(e.sphere_mass)) + float(e.debris[0])
+
+
+# speed, regime, bodies after, time: slow piles fall together and merge (below the escape
+# speed); at 5 the Leinhardt & Stewart law gives partial accretion (remnant + debris), at 12
+# erosion (remnant, second remnant and fragments)
+REGIMES = [(1.0, laws.MERGE, 1, 2.5), (5.0, laws.PARTIAL_ACCRETION, 2, 1.0),
+           (12.0, laws.EROSION, 6, 1.0)]
+
+
+@pytest.mark.parametrize("speed, regime, n_bodies, until", REGIMES)
+def test_gravitating_piles_keep_mass_momenta_and_book_the_potential_of_their_pieces(
+        speed, regime, n_bodies, until):
+    """Direct-sum gravity is a sum of pairwise central forces, and every outcome keeps mass,
+    momentum and angular momentum (debris included): those stay to round-off. The energy
+    ``K + W + E_dissipated + E_merged`` is not exact under kick–drift–kick: it changes by the
+    integrator's error, which the impact of the same piles under ``stick`` shows at the same
+    step (the impact is resolved with the velocities of the open step, O(h)). A fragmenting
+    impact replaces two aggregates by single spheres at new places, so W jumps (their inner
+    pairs are gone, the debris leaves): booked as ``energy_merged``, the error stays that of
+    the stick run, while the jump itself is a hundred times larger."""
+    stick, _, ds = _run(piles(speed, "stick", until=until))
+    sim, d0, d = _run(piles(speed, until=until))
+    assert _regimes(sim) == [regime] and d["n_bodies"] == n_bodies
+    assert ds["n_bodies"] == 1 and d["max_overlap"] == 0.0
+    assert _held_mass(sim) == pytest.approx(14.0, rel=1e-14)
+    np.testing.assert_allclose(d["momentum"], d0["momentum"], rtol=0,
+                               atol=1e-12 * sim.engine.momentum_scale)
+    assert d["angular_momentum_error"] < 1e-12
+    # measured (dt = 0.005): stick 1.1e-3, 1.7e-2, 4.7e-4; outcome 1.0, 1.06, 1.05 times it
+    assert abs(ds["energy_error"]) < 3e-2
+    assert abs(d["energy_error"]) <= 1.5 * abs(ds["energy_error"])
+    if regime != laws.MERGE:
+        assert abs(d["energy_merged"]) > 100 * abs(d["energy_error"] * d0["total_energy"])
+    else:
+        assert d["energy_merged"] == 0.0
+
+
+def test_what_the_booking_leaves_of_the_energy_error_is_the_stick_runs_at_every_step():
+    """The error left after booking ``ΔW`` is the integrator's: at every step it is the stick
+    run's to within a few per cent (the impact resolved with the velocities of the open step
+    costs both alike; the error is O(h) with a coefficient that depends on where in its step
+    the impact falls), and it falls with the step. Measured, erosion at speed 12: stick
+    −1.32e-3, −3.29e-5, 7.63e-5 at dt = 0.01, 0.0025, 0.000625; outcome 1.05 times each."""
+    errors = []
+    for dt in (0.01, 0.0025, 0.000625):
+        stick = _run(piles(12.0, "stick", dt=dt))[2]["energy_error"]
+        errors.append(_run(piles(12.0, dt=dt))[2]["energy_error"])
+        assert 0.9 < errors[-1] / stick < 1.2
+    assert abs(errors[-1]) < abs(errors[0]) / 10
+
+
+@pytest.mark.parametrize("speed, regime", [(5.0, laws.PARTIAL_ACCRETION), (12.0, laws.EROSION)])
+def test_piles_in_a_central_field_book_the_fields_potential_of_the_pieces(speed, regime):
+    """Two piles on a circular orbit about a central mass (GM = 200 at radius 20) collide.
+    The field takes momentum (not conserved), but its force is central about the origin, so
+    the angular momentum about it is kept to round-off, and the debris leaving the field's
+    well (a mass share of ``Φ = −10`` each) is booked with the rest of ``ΔW``: the energy
+    error stays that of the stick run (measured at dt = 0.005: stick 5.9e-4, 9.6e-4;
+    outcome 1.06 times it)."""
+    stick, _, ds = _run(piles(speed, "stick", GM=200.0))
+    sim, d0, d = _run(piles(speed, GM=200.0))
+    assert _regimes(sim) == [regime] and d["n_bodies"] > 1
+    assert not sim.summary()["momentum_conserved"]
+    assert _held_mass(sim) == pytest.approx(14.0, rel=1e-14)
+    assert d["angular_momentum_error"] < 1e-12
+    assert abs(ds["energy_error"]) < 2e-3
+    assert abs(d["energy_error"]) <= 1.5 * abs(ds["energy_error"])
+    assert abs(d["energy_merged"]) > 100 * abs(d["energy_error"] * d0["total_energy"])
+
+
+def test_a_gravitating_body_run_with_fragments_resumes_bit_for_bit(tmp_path):
+    """Resumed after the impact, from the checkpoint at the end of a run that stopped on a
+    kick (a step of 2⁻⁷ puts the kicks on the checkpoint times exactly)."""
+    sc = piles(12.0, GM=200.0, dt=2.0 ** -7, until=0.75)
+    sc["output"] = {"every": 0.125, "checkpoint_every": 0.25}
+    whole, part, resumed = whole_and_resumed(sc, 0.5, 0.75, tmp_path)
+    assert _regimes(part) == [laws.EROSION]  # the checkpoint resumed has the pieces
+    rows = checkpoints(tmp_path / "part.h5")
+    assert rows[-1]["accumulators"]["energy_merged"] == part.engine.energy_merged != 0.0
+    assert rows[0]["accumulators"]["energy_merged"] == 0.0
+    _same(whole, resumed)
+    dw, dr = whole.diagnostics(), resumed.diagnostics()
+    for k in ("energy_merged", "energy_error", "potential_energy", "kinetic_energy"):
+        assert dw[k] == dr[k], k
+
+
+def test_tree_gravity_runs_over_the_padded_rows():
+    """Spare rows (mass 0, radius 0, at the origin) are left out of the tree (a tree of
+    massless points at one place has no cells to split them): the run ends with its pieces,
+    and the tree's energy error is that of direct summation (θ = 0.5 on 21 spheres)."""
+    tree = hsim.Simulation(piles(12.0, method="tree", bystander=True))
+    assert np.sum(tree.engine.a.owner < 0) > 0
+    assert tree.run(until=1.0) == "completed"
+    _, _, direct = _run(piles(12.0, bystander=True))
+    d = tree.diagnostics()
+    assert _regimes(tree) == [laws.EROSION] and _held_mass(tree) == pytest.approx(21.0)
+    assert abs(d["energy_error"]) < 2 * abs(direct["energy_error"])
+
+
+def test_a_free_row_gets_no_acceleration_and_pulls_nothing():
+    """Free rows sit at the origin, where the central mass is: the kick terms only ever see
+    held rows, and a body's force is the sum over its members of the direct-sum and field
+    accelerations of the held spheres alone."""
+    from hsim import gravity
+    sim = hsim.Simulation(piles(12.0, GM=200.0, until=0.6))
+    eng = sim.engine
+    seen = []
+    terms = eng.kick.terms
+    for term in terms:
+        for name in ("accelerations", "potential", "max_step"):
+            fn = getattr(term, name)
+
+            def spy(pos, mass, t=None, fn=fn):
+                seen.append(np.asarray(mass).copy())
+                return fn(pos, mass, t)
+            setattr(term, name, spy)
+    sim.run(until=0.6)
+    assert _regimes(sim) == [laws.EROSION]
+    assert seen and all(m.min() > 0 for m in seen)
+    a = eng.a
+    held = a.owner >= 0
+    pos, _ = eng._members()
+    F, T = eng._body_forces(pos, eng.time)
+    x, m = pos[held], eng.sphere_mass[held]
+    acc = gravity.accelerations(x, m, G=1.0, method="direct")
+    acc -= 200.0 * x / np.linalg.norm(x, axis=1)[:, None] ** 3
+    for b in np.flatnonzero(a.alive):
+        rows = a.owner[held] == b
+        np.testing.assert_allclose(F[b], (m[rows, None] * acc[rows]).sum(axis=0),
+                                   rtol=1e-12, atol=1e-12 * np.abs(F).max())
+    dead = a.alive == 0
+    assert np.all(F[dead] == 0.0) and np.all(T[dead] == 0.0)
