@@ -32,7 +32,7 @@ self-gravity and fields act on the held rows only (:meth:`~hsim.aggregates.bodie
 _kick_rows`): a free row pulls nothing, gets no acceleration and has no place in a tree or a
 step rule.
 
-**Potential energy** (``gravity``, ``fields``; ``docs/theory.md`` §7). The potential
+**Potential energy** (``gravity``, ``fields``; ``docs/theory.md`` §7, §10). The potential
 ``W = −G Σ_{k<l} m_k m_l/r_kl + Σ_k m_k Φ(x_k)`` is a sum over member spheres. A merger or a
 bounce leaves every sphere where it is, so ``W`` keeps its value (a merger moves the pairs
 between the two bodies from ``potential_energy`` into ``internal_potential_energy``). A

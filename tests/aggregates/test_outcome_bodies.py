@@ -1,7 +1,9 @@
 """Collision outcomes on rigid bodies (hsim.aggregates.outcomes through hsim.outcome): every
 impact of two aggregates keeps mass, momentum and total angular momentum, places its pieces
 clear of every member sphere, merges as ``stick`` does, and a run keeps its genealogy and
-resumes bit for bit."""
+resumes bit for bit. Under self-gravity and a central field, the kicks pass the free rows by
+and a fragmenting impact books its jump of potential energy, so that the energy error is the
+integrator's (that of the same impact under ``stick``)."""
 import numpy as np
 import pytest
 
