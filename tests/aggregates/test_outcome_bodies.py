@@ -496,7 +496,7 @@ def test_gravitating_piles_keep_mass_momenta_and_book_the_potential_of_their_pie
     impact replaces two aggregates by single spheres at new places, so W jumps (their inner
     pairs are gone, the debris leaves): booked as ``energy_merged``, the error stays that of
     the stick run, while the jump itself is a hundred times larger."""
-    stick, _, ds = _run(piles(speed, "stick", until=until))
+    _, _, ds = _run(piles(speed, "stick", until=until))
     sim, d0, d = _run(piles(speed, until=until))
     assert _regimes(sim) == [regime] and d["n_bodies"] == n_bodies
     assert ds["n_bodies"] == 1 and d["max_overlap"] == 0.0
@@ -504,7 +504,7 @@ def test_gravitating_piles_keep_mass_momenta_and_book_the_potential_of_their_pie
     np.testing.assert_allclose(d["momentum"], d0["momentum"], rtol=0,
                                atol=1e-12 * sim.engine.momentum_scale)
     assert d["angular_momentum_error"] < 1e-12
-    # measured (dt = 0.005): stick 1.1e-3, 1.7e-2, 4.7e-4; outcome 1.0, 1.06, 1.05 times it
+    # measured (dt = 0.005): stick 6.5e-4, 1.7e-2, -4.7e-4; outcome 1.0, 1.06, 1.05 times it
     assert abs(ds["energy_error"]) < 3e-2
     assert abs(d["energy_error"]) <= 1.5 * abs(ds["energy_error"])
     if regime != laws.MERGE:
@@ -535,7 +535,7 @@ def test_piles_in_a_central_field_book_the_fields_potential_of_the_pieces(speed,
     well (a mass share of ``Φ = −10`` each) is booked with the rest of ``ΔW``: the energy
     error stays that of the stick run (measured at dt = 0.005: stick 5.9e-4, 9.6e-4;
     outcome 1.06 times it)."""
-    stick, _, ds = _run(piles(speed, "stick", GM=200.0))
+    _, _, ds = _run(piles(speed, "stick", GM=200.0))
     sim, d0, d = _run(piles(speed, GM=200.0))
     assert _regimes(sim) == [regime] and d["n_bodies"] > 1
     assert not sim.summary()["momentum_conserved"]
@@ -563,15 +563,16 @@ def test_a_gravitating_body_run_with_fragments_resumes_bit_for_bit(tmp_path):
 
 
 def test_tree_gravity_runs_over_the_padded_rows():
-    """Spare rows (mass 0, radius 0, at the origin) are left out of the tree (a tree of
-    massless points at one place has no cells to split them): the run ends with its pieces,
-    and the tree's energy error is that of direct summation (θ = 0.5 on 21 spheres)."""
+    """Spare rows (mass 0, radius 0, all at the origin) are left out of the tree (its masses
+    must be positive, and points at one place have no cells to split them into): the run
+    ends with its pieces, its energy booked as with direct summation (θ = 0.5 on 21 spheres,
+    more than a leaf holds; measured: −4.59e-4 by both methods)."""
     tree = hsim.Simulation(piles(12.0, method="tree", bystander=True))
     assert np.sum(tree.engine.a.owner < 0) > 0
     assert tree.run(until=1.0) == "completed"
     _, _, direct = _run(piles(12.0, bystander=True))
     d = tree.diagnostics()
-    assert _regimes(tree) == [laws.EROSION] and _held_mass(tree) == pytest.approx(21.0)
+    assert _regimes(tree) == [laws.EROSION] and _held_mass(tree) == pytest.approx(21.0, rel=1e-14)
     assert abs(d["energy_error"]) < 2 * abs(direct["energy_error"])
 
 
