@@ -12,8 +12,15 @@ drives it as it drives spheres.
 whole state verbatim: every body array, the member pool (``2N`` rows stored as
 ``(N, 2, ...)``), the predicted events and the heap, the counters and parameters, as
 per-particle ``agg_<name>``. A run resumed from one therefore continues bit for bit: a
-checkpoint is taken at a system time, after the sync, and the pending predictions made before it
-are the ones the uninterrupted run goes on with. The cluster-size history of a resumed run starts
+checkpoint is taken at a system time, and the pending predictions made before it are the ones
+the uninterrupted run goes on with. The end of a run (``run(until=t)`` at a time no other system
+event syncs at, or a run by event count) synchronises nobody: every body stays at its last
+event, where the uninterrupted run has it too (a drift from ``t₁`` to ``t`` and then on to
+``t₂`` rounds otherwise than one from ``t₁`` to ``t₂``), and what is reported at ``t`` (state,
+bodies, diagnostics, frames, the checkpoint's ``position`` and ``velocity``) is computed in a
+copy synchronised there (:meth:`BodyEngine._now`). So a run stopped, checkpointed and resumed
+at any time, or just run on, is the uninterrupted run bit for bit; a checkpoint of an older hsim,
+synchronised at its stop, continues as it did. The cluster-size history of a resumed run starts
 at the checkpoint (the H5MD frames keep the body ids of every frame).
 
 **Gravity** (``gravity: {G, method, theta, dt}``, open box; ``docs/theory.md`` §7, Richardson et
@@ -555,7 +562,7 @@ class BodyEngine(BodyOutcomes):
                              f"{scene.collisions.model}")
         _refuse_contacts(scene)
         g = _body_kick(scene)
-        pos, _ = self._members()
+        pos, _ = self._members(self._now())
         self.energy_initial += g.potential_energy(*self._kick_rows(pos), self.time)
         self.scene = scene
         self.kick = self.gravity = g
@@ -590,7 +597,7 @@ class BodyEngine(BodyOutcomes):
         their velocities ``V + ω × R b``), ``radius``, ``mass`` and ``body`` (the id of the body
         each sphere belongs to: the lowest sphere index that ever merged into it, stable in
         time)."""
-        pos, vel = self._members()
+        pos, vel = self._members(self._now())
         arrays = {"position": pos[:, :self.dim], "velocity": vel[:, :self.dim],
                   "radius": self.sphere_radius, "mass": self.sphere_mass,
                   "body": self.a.owner}
@@ -604,7 +611,7 @@ class BodyEngine(BodyOutcomes):
         ``mass``, ``n_members``, ``bounding_radius``, ``radius_of_gyration`` (of the member
         centres, mass-weighted: ``R_g² = Σ m_k |x_k − X|²/M``, ``docs/theory.md`` §6). Vectors
         have 3 columns (``z = 0`` in 2D)."""
-        a = self.a
+        a = self._now()
         ids = np.flatnonzero(a.alive)
         cnt = a.cnt[ids]
         first = np.cumsum(cnt) - cnt  # each body's first row among the rows of all of them
@@ -626,17 +633,33 @@ class BodyEngine(BodyOutcomes):
         E.member_state(*a.member_args(), pos, vel)
         return pos, vel
 
+    def _synchronised(self):
+        """Whether every live body is at :attr:`time` (not after the end of a run, which leaves
+        them at their last events, :meth:`sync`)."""
+        a = self.a
+        return bool(np.all(a.tloc[a.alive != 0] == self.time))
+
+    def _now(self):
+        """The body arrays at :attr:`time`: the engine's own when every body is there, else a
+        copy synchronised there (the engine's are left at their last events)."""
+        return self.a if self._synchronised() else self._copy_at(self.time)
+
+    def _copy_at(self, t):
+        """A copy of the body arrays with every live body advanced to absolute time ``t``."""
+        a = self.a
+        c = replace(a, X=a.X.copy(), Xu=a.Xu.copy(), V=a.V.copy(), q=a.q.copy(),
+                    L=a.L.copy(), I=a.I.copy(), tloc=a.tloc.copy())
+        E.sync_all(t, *c.sync_args())
+        return c
+
     def _at(self, t):
         """The body arrays at absolute time ``t`` in a copy (the engine's own are left as they
         are, so a frame never changes the trajectory); with an open gravity step, its
         velocities and angular momenta at a synchronised point of it:
         ``V + F/m (t − t₀ − h/2)``, ``L + τ (t − t₀ − h/2)`` (``docs/theory.md`` §7)."""
-        a = self.a
         if t == self.time and (self.kick is None or not self.kick.open):
-            return a
-        c = replace(a, X=a.X.copy(), Xu=a.Xu.copy(), V=a.V.copy(), q=a.q.copy(),
-                    L=a.L.copy(), I=a.I.copy(), tloc=a.tloc.copy())
-        E.sync_all(t, *c.sync_args())
+            return self._now()
+        c = self._copy_at(t)
         g = self.kick
         if g is not None and g.open:
             pos, _ = self._members(c)
@@ -796,8 +819,10 @@ class BodyEngine(BodyOutcomes):
 
     # -- advancing ---------------------------------------------------------------------------
     def start(self):
-        """Before a run: open the kick step a run that ended on a kick left closed."""
+        """Before a run: open the kick step a run that ended on a kick left closed (or one
+        :meth:`set_gravity` switched on), at bodies synchronised at :attr:`time`."""
         if self.kick is not None and not self.kick.open:
+            E.sync_all(self.time, *self.a.sync_args())
             self.kick_open(P.FULL)
 
     def advance(self, t_stop, budget_end):
@@ -830,13 +855,19 @@ class BodyEngine(BodyOutcomes):
         return None
 
     def stop_at_last_event(self):
-        """Synchronise every body at the last event processed."""
+        """The run ends at the last event processed: :attr:`time` goes there, every body stays
+        at its own last event (as :meth:`sync` in mode ``LIGHT``)."""
         a = self.a
-        self.sync(max(self.time, float(a.tloc[a.alive != 0].max())))
+        self.sync(max(self.time, float(a.tloc[a.alive != 0].max())), P.LIGHT)
 
     def sync(self, t, mode=P.FULL):
-        """Every body to absolute time ``t`` (one sync for every mode: bodies keep no lists)."""
-        E.sync_all(t, *self.a.sync_args())
+        """Every body to absolute time ``t`` (one sync for every mode: bodies keep no lists),
+        except in mode ``LIGHT``, the end of a run alone: then only :attr:`time` goes to ``t``
+        and the bodies stay at their last events, so that the run goes on (or resumes from its
+        checkpoint) as if it had not stopped (module docstring); what is reported at ``t`` is
+        computed in a synchronised copy (:meth:`_now`)."""
+        if mode != P.LIGHT:
+            E.sync_all(t, *self.a.sync_args())
         self.time = t
 
     def _too_big(self):
@@ -953,19 +984,20 @@ class BodyEngine(BodyOutcomes):
 
     def checkpoint(self):
         """The engine's state as a checkpoint dict (:mod:`hsim.io.checkpoint`; the driver adds
-        ``step``, ``wall_s`` and ``cpu_s``), taken at a system time (after the sync).
+        ``step``, ``wall_s`` and ``cpu_s``), taken at a system time.
 
-        ``position``/``velocity`` are the member spheres'; ``per_particle`` holds every engine
-        array ``agg_<name>`` of :data:`BODY_ARRAYS` (one row per body slot) and
-        :data:`POOL_ARRAYS` (``2N`` rows as ``(N, 2, ...)``); ``counters`` the engine counters,
-        ``iparam_<k>`` and ``observations``; ``accumulators`` the dissipated energy, the image
-        bookkeeping ``lcorr_<k>``, ``param_<k>``, ``box_<k>``, the initial invariants and their
-        scales, ``observe_every`` (NaN for none) and the leapfrog's :data:`GRAVITY_STATE`
-        (zeros without gravity, so every file has one schema).
+        ``position``/``velocity`` are the member spheres' at :attr:`time` (:meth:`_now`: at the
+        end of a run the bodies themselves stay at their last events, which the arrays keep);
+        ``per_particle`` holds every engine array ``agg_<name>`` of :data:`BODY_ARRAYS` (one
+        row per body slot) and :data:`POOL_ARRAYS` (``2N`` rows as ``(N, 2, ...)``);
+        ``counters`` the engine counters, ``iparam_<k>`` and ``observations``; ``accumulators``
+        the dissipated energy, the image bookkeeping ``lcorr_<k>``, ``param_<k>``, ``box_<k>``,
+        the initial invariants and their scales, ``observe_every`` (NaN for none) and the
+        leapfrog's :data:`GRAVITY_STATE` (zeros without gravity, so every file has one schema).
         """
         a = self.a
         n = self.n
-        pos, vel = self._members()
+        pos, vel = self._members(self._now())
         pp = {f"agg_{k}": getattr(a, k).copy() for k in BODY_ARRAYS}
         for k in POOL_ARRAYS:
             arr = getattr(a, k)
