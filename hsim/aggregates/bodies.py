@@ -19,9 +19,11 @@ event, where the uninterrupted run has it too (a drift from ``t₁`` to ``t`` an
 ``t₂`` rounds otherwise than one from ``t₁`` to ``t₂``), and what is reported at ``t`` (state,
 bodies, diagnostics, frames, the checkpoint's ``position`` and ``velocity``) is computed in a
 copy synchronised there (:meth:`BodyEngine._now`). So a run stopped, checkpointed and resumed
-at any time, or just run on, is the uninterrupted run bit for bit; a checkpoint of an older hsim,
-synchronised at its stop, continues as it did. The cluster-size history of a resumed run starts
-at the checkpoint (the H5MD frames keep the body ids of every frame).
+at any time, or just run on, is the uninterrupted run bit for bit (but for a stop within
+``10⁻⁹`` of a step from a kick: the schedule moves that kick onto the stop, :mod:`hsim.schedule`);
+a checkpoint of an older hsim, synchronised at its stop, continues as it did. The cluster-size
+history of a resumed run starts at the checkpoint (the H5MD frames keep the body ids of every
+frame).
 
 **Gravity** (``gravity: {G, method, theta, dt}``, open box; ``docs/theory.md`` §7, Richardson et
 al. 2000): kick–drift–kick. At a kick every member sphere ``k`` gets ``a_k`` from
