@@ -207,9 +207,11 @@ class Simulation:
         event count ends there (synchronised at that collision), so that stopping it after
         ``k`` events in all is the same as ``run(until, events=k)``, bit for bit. An attached
         trajectory gets a checkpoint there (no frame: the frames stay those of the cadence),
-        and :attr:`stopped_by` says what stopped it. Like every checkpoint, that sync shapes
-        the bits of what follows: the run continued (or resumed from the file) is the one that
-        stopped at that event.
+        and :attr:`stopped_by` says what stopped it. On the sphere engine, like every
+        checkpoint, that sync shapes the bits of what follows: the run continued (or resumed
+        from the file) is the one that stopped at that event. The rigid-body engine ends a run
+        without syncing (its bodies stay at their last events), so there the run continued or
+        resumed is the one that never stopped.
 
         One run, in order::
 
