@@ -95,7 +95,11 @@ def checkpoint_path(name):
 
 def record(path="tests/data/regression.json"):
     """Run every scene and write the fingerprints: ``final`` for one ``run(until)``, ``resumed``
-    for ``run(until/2)`` then ``run(until)`` (the history a checkpoint at half time continues)."""
+    for the run resumed from its format-1 checkpoint at half time (:func:`checkpoint_path`, run
+    from the repository root). Version 0.1.0, which wrote those files, synchronised every
+    particle at a checkpoint, so the history they continue was that of ``run(until/2)`` then
+    ``run(until)``; the rigid-body engine now ends a run without a sync, and its
+    ``run(until/2); run(until)`` is the one ``run(until)``."""
     import json
 
     import hsim
@@ -105,8 +109,7 @@ def record(path="tests/data/regression.json"):
         sim.run(until=SCENES[name][1])
         out["final"][name] = fingerprint(sim)
     for name in RESUMED:
-        sim = hsim.Simulation(scene(name))
-        sim.run(until=SCENES[name][1] / 2)
+        sim = hsim.Simulation.from_checkpoint(checkpoint_path(name))
         sim.run(until=SCENES[name][1])
         out["resumed"][name] = fingerprint(sim)
     with open(path, "w") as f:
