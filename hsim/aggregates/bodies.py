@@ -499,7 +499,7 @@ class BodyEngine(BodyOutcomes):
             for k in range(NGI):
                 a.gi[k] = cnt[f"grid_gi_{k}"]
             for k in range(NGF):
-                a.gf[k] = acc[f"grid_gf_{k}"]
+                a.gf[k] = acc.get(f"grid_gf_{k}", 0.0)  # older files: no radius bounds
             E.rebin_all(a.anc, a.rho, a.alive, self.dim, self.bc, a.gi, a.gf, a.chead, a.cnext,
                         a.cprev, a.cellof, a.clev)
         else:

@@ -98,7 +98,7 @@ from .contact import (
     bounce_kernel,
     contact_velocity,
 )
-from .grid import G_LEVELS, G_ON, G_SKIN, cell_coord, file_body, layout, min_edge, rebin_all
+from .grid import G_LEVELS, G_ON, G_RHO, G_SKIN, cell_gap, file_body, layout, min_edge, rebin_all
 from .grid import remove as grid_remove
 from ..engine.cells import _span as gspan
 from ..engine.cells import _wrap_cell as gwrap
@@ -344,11 +344,13 @@ def predict(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
 def _level_span(x, k, lev, ri, h, gi, gf, bc):
     """The cells along axis ``k`` of level ``lev`` that meet ``[x − ri − h, x + ri + h]``
     (periodic: unwrapped coordinates, the whole axis when they would wrap onto themselves;
-    else clamped as the anchors are). A small body at a coarse level then scans two cells per
-    axis, or three, not always three."""
+    else clamped as the anchors are), as ``(lo, hi, whole)`` with ``whole`` when every cell of
+    the axis is scanned once whatever its image. A small body at a coarse level then scans two
+    cells per axis, or three, not always three."""
     nc = gi[4 + 5 * lev + k]
     if h == np.inf:
-        return gspan(0, nc, nc, bc)
+        lo, hi = gspan(0, nc, nc, bc)
+        return lo, hi, True
     f = 1 + 6 * lev
     e = gf[f + 3 + k]
     u = (x - gf[f + k]) / e
@@ -357,9 +359,9 @@ def _level_span(x, k, lev, ri, h, gi, gf, bc):
     hi = int(math.floor(u + w))
     if bc == PERIODIC:
         if hi - lo + 1 >= nc:
-            return 0, nc - 1
-        return lo, hi
-    return min(max(lo, 0), nc - 1), min(max(hi, 0), nc - 1)
+            return 0, nc - 1, True
+        return lo, hi, False
+    return min(max(lo, 0), nc - 1), min(max(hi, 0), nc - 1), False
 
 
 @njit(cache=True, _nrt=False, forceinline=True)
@@ -406,32 +408,55 @@ def predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ve
     nc = 0
     ri = rho[i] + s
     top = gi[G_LEVELS] - 1
+    a0 = anc[i, 0]
+    a1 = anc[i, 1]
+    a2 = anc[i, 2]
     for lev in range(top + 1):
         b = 4 + 5 * lev
         if gi[b + 4] == 0:
             continue
-        # partners at this level reach at most half its narrowest cell (the top: anything)
-        h = 0.5 * min_edge(lev, dim, gf) if lev < top else np.inf
-        coarse = (ri + h) * (ri + h) * (1.0 + 2.0 ** -40)  # rho[j] + s <= h at this level
-        lox, hix = _level_span(anc[i, 0], 0, lev, ri, h, gi, gf, bc)
-        loy, hiy = 0, 0
-        loz, hiz = 0, 0
+        # partners at this level reach at most M + s (M its bound of the radii, grid
+        # docstring), and at most half its narrowest cell (the top: anything)
+        h = gf[G_RHO + lev] + s
+        if lev < top:
+            h = min(h, 0.5 * min_edge(lev, dim, gf))
+        reach = ri + h
+        coarse = reach * reach * (1.0 + 2.0 ** -40)  # rho[j] + s <= h at this level
+        far = reach * reach * (1.0 + 2.0 ** -30)  # a cell's box at least this far is skipped
+        lox, hix, wx = _level_span(a0, 0, lev, ri, h, gi, gf, bc)
+        loy, hiy, wy = 0, 0, True
+        loz, hiz, wz = 0, 0, True
         if dim > 1:
-            loy, hiy = _level_span(anc[i, 1], 1, lev, ri, h, gi, gf, bc)
+            loy, hiy, wy = _level_span(a1, 1, lev, ri, h, gi, gf, bc)
         if dim > 2:
-            loz, hiz = _level_span(anc[i, 2], 2, lev, ri, h, gi, gf, bc)
+            loz, hiz, wz = _level_span(a2, 2, lev, ri, h, gi, gf, bc)
         nx, ny, nz = gi[b], gi[b + 1], gi[b + 2]
         for cz in range(loz, hiz + 1):
+            gz = cell_gap(a2, cz, 2, lev, wz, gi, gf, bc) if dim > 2 else 0.0
+            gz2 = gz * gz
+            if gz2 >= far:
+                continue
             bz = gwrap(cz, nz, bc) * ny
             for cy in range(loy, hiy + 1):
+                gy = cell_gap(a1, cy, 1, lev, wy, gi, gf, bc) if dim > 1 else 0.0
+                gyz = gz2 + gy * gy
+                if gyz >= far:
+                    continue
                 by = gi[b + 3] + (bz + gwrap(cy, ny, bc)) * nx
                 for cx in range(lox, hix + 1):
+                    gx = cell_gap(a0, cx, 0, lev, wx, gi, gf, bc)
+                    if gyz + gx * gx >= far:
+                        continue
                     j = chead[by + gwrap(cx, nx, bc)]
                     while j >= 0:
                         if j != i:
-                            d2 = 0.0
-                            for k in range(dim):
-                                d = min_image(anc[j, k] - anc[i, k], box[k], bc)
+                            d = min_image(anc[j, 0] - a0, box[0], bc)
+                            d2 = d * d
+                            if dim > 1:
+                                d = min_image(anc[j, 1] - a1, box[1], bc)
+                                d2 += d * d
+                            if dim > 2:
+                                d = min_image(anc[j, 2] - a2, box[2], bc)
                                 d2 += d * d
                             # the level's bound first: rho[j] is one more cache miss
                             lim = ri + rho[j] + s if d2 < coarse else 0.0

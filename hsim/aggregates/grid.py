@@ -30,7 +30,13 @@ Cells hold doubly linked lists: ``chead[c]`` the first body of cell ``c`` (``-1`
 not filed), ``clev[i]`` its level. ``gi = [on, levels, ·, ·]`` then per level ``ℓ`` at
 ``4 + 5ℓ``: ``n_x, n_y, n_z`` (cells per axis, 1 on unused axes), the offset of its cells in
 ``chead`` and its number of bodies; ``gf = [s]`` then per level at ``1 + 6ℓ``: origin and cell
-edges (``on`` = 1 when the engine predicts through the grid).
+edges, then at ``G_RHO + ℓ`` the largest bounding radius ``M_ℓ`` filed at the level since it was
+laid out (an upper bound of the radii there: bodies leave and shrink without lowering it)
+(``on`` = 1 when the engine predicts through the grid).
+
+**The query.** A body ``i`` looks at level ``ℓ`` only within ``R_ℓ = ρ_i + s + M_ℓ + s`` of its
+anchor, since every partner there has ``ρ_j ≤ M_ℓ``, and only at the cells whose box comes that
+close (a sphere against the boxes, not the ``3^d`` block around its cell; :func:`cell_gap`).
 """
 import math
 
@@ -45,7 +51,10 @@ G_LEVELS = 1  # gi[G_LEVELS]: number of levels
 G_SKIN = 0  # gf[G_SKIN]: the skin s
 MAX_LEVELS = 24
 NGI = 4 + 5 * MAX_LEVELS
-NGF = 1 + 6 * MAX_LEVELS
+G_RHO = 1 + 6 * MAX_LEVELS  # gf[G_RHO + lev]: the level's bound M_lev of the bounding radii
+NGF = G_RHO + MAX_LEVELS
+# a cell's box is widened by this fraction of its edge against the round-off of the filing
+GAP_SLACK = 2.0 ** -20
 
 
 @njit(cache=True, inline="always")
@@ -122,6 +131,8 @@ def remove(i, chead, cnext, cprev, cellof, clev, gi):
 def file_body(i, rho_i, p, dim, bc, gi, gf, chead, cnext, cprev, cellof, clev):
     """Move body ``i`` (bounding radius ``rho_i``, anchored at ``p``) to its level and cell."""
     lev = level_of(rho_i, dim, gi, gf)
+    if rho_i > gf[G_RHO + lev]:
+        gf[G_RHO + lev] = rho_i
     c = cell_of(p, lev, dim, gi, gf, bc)
     if c != cellof[i]:
         remove(i, chead, cnext, cprev, cellof, clev, gi)
@@ -131,7 +142,8 @@ def file_body(i, rho_i, p, dim, bc, gi, gf, chead, cnext, cprev, cellof, clev):
 @njit(cache=True)
 def rebin_all(anc, rho, alive, dim, bc, gi, gf, chead, cnext, cprev, cellof, clev):
     """File every live body in the cell of its anchor at its level (in decreasing index order,
-    so that every list runs in increasing index order)."""
+    so that every list runs in increasing index order); each level's bound ``M_ℓ`` takes in
+    the radii filed (a grid restored from a checkpoint keeps the bounds it had)."""
     chead[:] = -1
     for lev in range(gi[G_LEVELS]):
         gi[4 + 5 * lev + 4] = 0
@@ -140,6 +152,8 @@ def rebin_all(anc, rho, alive, dim, bc, gi, gf, chead, cnext, cprev, cellof, cle
         clev[i] = -1
         if alive[i] != 0:
             lev = level_of(rho[i], dim, gi, gf)
+            if rho[i] > gf[G_RHO + lev]:
+                gf[G_RHO + lev] = rho[i]
             insert(i, cell_of(anc[i], lev, dim, gi, gf, bc), lev, chead, cnext, cprev, cellof,
                    clev, gi)
 
@@ -148,7 +162,7 @@ def rebin_all(anc, rho, alive, dim, bc, gi, gf, chead, cnext, cprev, cellof, cle
 def layout(X, alive, r0, dim, bc, box, gi, gf, cap):
     """Lay the levels out: level 0 of cells at least ``2 (r0 + s)`` wide, each next level twice
     as wide, up to one cell, over the box (periodic) or the centres' bounding box (open); at most
-    ``cap`` cells in all (``chead``'s length)."""
+    ``cap`` cells in all (``chead``'s length); every level's bound ``M_ℓ`` starts at 0."""
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
     for i in range(X.shape[0]):
@@ -165,6 +179,8 @@ def layout(X, alive, r0, dim, bc, box, gi, gf, cap):
             lo[k] = 0.0
         else:
             span[k] = hi[k] - lo[k]
+    for lev in range(MAX_LEVELS):
+        gf[G_RHO + lev] = 0.0
     per = max(1, int(math.floor((0.5 * cap) ** (1.0 / dim))))
     edge = 2.0 * (r0 + gf[G_SKIN])
     off = 0
@@ -196,3 +212,28 @@ def layout(X, alive, r0, dim, bc, box, gi, gf, cap):
         per = max(1, per // 2)
     gi[G_LEVELS] = lev
     return off
+
+
+@njit(cache=True, inline="always")
+def cell_gap(x, c, k, lev, whole, gi, gf, bc):
+    """How far coordinate ``x`` lies outside the slab of cell ``c`` (unwrapped) along axis ``k``
+    of level ``lev``, the slab widened by ``GAP_SLACK`` of its edge against round-off: a lower
+    bound of ``|x − y|`` for every ``y`` filed in the cell (the image of ``y`` in ``c``,
+    periodic). 0 along an axis scanned ``whole`` (every cell once, whatever the image) and
+    beyond the edge cells of an open level, which hold the anchors clamped into them."""
+    if whole:
+        return 0.0
+    f = 1 + 6 * lev
+    e = gf[f + 3 + k]
+    lo = gf[f + k] + c * e - GAP_SLACK * e
+    hi = lo + (1.0 + 2.0 * GAP_SLACK) * e
+    if bc != PERIODIC:
+        if c <= 0:
+            lo = -np.inf
+        if c >= gi[4 + 5 * lev + k] - 1:
+            hi = np.inf
+    if x < lo:
+        return lo - x
+    if x > hi:
+        return x - hi
+    return 0.0
