@@ -206,3 +206,92 @@ def test_a_pair_opening_after_the_partners_next_event_is_left_to_the_partner():
     assert found[0][0] == 0
     for nc, j, tb in found[1:]:
         assert nc == 1 and j == 1 and math.isclose(tb, 8.5, rel_tol=1e-15)
+
+
+def _polydisperse(kind, seed=7):
+    """1000 spheres, every one a body of its own, placed at random without overlap in a box of
+    side 120 at unit temperature: 900 of radii in [0.3, 2] at the grid's level 0 (cells 12
+    wide: 1000 bodies get 10 per axis), 70 of radii in [5.5, 9] at level 1 and 30 in
+    [11, 14] at level 2 (the periodic box needs sides above 8 times the largest radius)."""
+    rng = np.random.default_rng(seed)
+    side = 120.0
+    rad = np.concatenate([rng.uniform(0.3, 2.0, 900), rng.uniform(5.5, 9.0, 70),
+                          rng.uniform(11.0, 14.0, 30)])[::-1]
+    n = len(rad)
+    pos = np.zeros((n, 3))
+    for k in range(n):
+        while True:
+            x = rng.uniform(rad[k], side - rad[k], 3)
+            d = pos[:k] - x
+            if kind == "periodic":
+                d -= side * np.round(d / side)
+            if k == 0 or np.all(np.sum(d * d, axis=1) > (rad[:k] + rad[k]) ** 2):
+                pos[k] = x
+                break
+    vel = rng.normal(0.0, 1.0, (n, 3))
+    box = {"kind": "periodic", "size": [side] * 3} if kind == "periodic" else {"kind": "open"}
+    return Simulation(dict(
+        dimension=3, box=box, collisions=STICK, run={"until": 1.0},
+        particles={"position": pos.tolist(), "velocity": vel.tolist(), "radius": rad.tolist()}),
+        broad_phase="cells", cell_skin=1.5)
+
+
+@pytest.mark.parametrize("kind", ["periodic", "open"])
+def test_the_grids_query_finds_every_contact_before_a_refresh(kind):
+    """The grid's broad phase looks at level ``ℓ`` only within ``ρ_i + s + M_ℓ + s`` of the
+    anchor (``M_ℓ`` the level's bound of the radii) and skips cells whose box lies farther
+    (hsim/aggregates/grid.py): with every body anchored a skin ahead, each body's first contact
+    over all pairs that comes before either body leaves its skin (``2s/|V|``) must be the
+    grid's event too, the same pair at the same time, over radii spread across the levels."""
+    from hsim.aggregates import engine as E
+    sim = _polydisperse(kind)
+    a = sim.engine.a
+    assert {int(v) for v in a.clev[a.alive != 0]} == {0, 1, 2}
+    for i in np.flatnonzero(a.alive):  # the sweep anchored some partners at their centres
+        assert a.gf[grid.G_RHO + a.clev[i]] >= a.rho[i]
+    args = a.predict_args()
+    pred = [args[k] for k in range(len(args)) if k not in (27, 28, 29)]  # no heap arrays
+    live = np.flatnonzero(a.alive)
+    for i in live:
+        E.predict_cells(i, 0.0, *pred)
+    t_grid, c_grid = a.ev_t.copy(), a.ev_code.copy()
+    s = a.gf[grid.G_SKIN]
+    leave = 2.0 * E.SKIN_USE * s / np.linalg.norm(a.V, axis=1)
+    checked = 0
+    for i in live:
+        E.predict(i, 0.0, *pred[:27])
+        j = a.ev_code[i]
+        if j >= 0 and a.ev_t[i] < min(leave[i], leave[j]):
+            assert c_grid[i] == j and t_grid[i] == a.ev_t[i], (i, j)
+            checked += 1
+        assert t_grid[i] >= a.ev_t[i] or c_grid[i] < 0  # never a contact all pairs has not
+    assert checked >= 10
+
+
+def test_a_cells_gap_bounds_the_distance_to_what_it_holds():
+    """``cell_gap`` (hsim/aggregates/grid.py) is at most the distance from ``x`` to every point
+    filed in the cell: to the point's image in that (unwrapped) cell for a periodic level, to
+    the point itself in an open level, whose edge cells hold the points clamped into them."""
+    from hsim.aggregates.engine import G_SKIN
+    from hsim.boundary import OPEN, PERIODIC
+    rng = np.random.default_rng(11)
+    for bc in (PERIODIC, OPEN):
+        box = np.array([30.0, 30.0, 30.0])
+        X = rng.uniform(0.0, 30.0, (400, 3))
+        gi = np.zeros(grid.NGI, dtype=np.int64)
+        gf = np.zeros(grid.NGF)
+        gf[G_SKIN] = 0.7
+        grid.layout(X, np.ones(400, dtype=np.int64), 0.5, 3, bc, box, gi, gf, 10_000)
+        pts = X if bc == PERIODIC else rng.uniform(-10.0, 40.0, (400, 3))  # some outside
+        for lev in range(gi[grid.G_LEVELS]):
+            for k in range(3):
+                n = gi[4 + 5 * lev + k]
+                for y in pts[:100, k]:
+                    c = grid.cell_coord(y, k, lev, gi, gf, bc)
+                    for x in rng.uniform(-5.0, 35.0, 20):
+                        images = (c - n, c, c + n) if bc == PERIODIC else (c,)
+                        for cu in images:
+                            yi = y + (cu - c) // n * box[k] if bc == PERIODIC else y
+                            g = grid.cell_gap(x, cu, k, lev, False, gi, gf, bc)
+                            assert g <= abs(x - yi), (bc, lev, k, x, y, cu)
+                            assert grid.cell_gap(x, cu, k, lev, True, gi, gf, bc) == 0.0
