@@ -225,6 +225,30 @@ def _pair(i, j, now, xi0, xi1, xi2, X, V, rho, tloc, cnt, box, dim, bc, best, co
 
 
 @njit(cache=True, inline="always")
+def _argsort(a, n):
+    """``np.argsort(a[:n])``, the same order: numba's quicksort sorts fewer than 16 entries by
+    a stable insertion sort with NaNs last, which this is, without the partition stack it
+    allocates first (most of its time for the few candidates of a prediction)."""
+    if n > 15:
+        return np.argsort(a[:n])
+    r = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        r[k] = k
+    for k in range(1, n):
+        v = r[k]
+        x = a[v]
+        m = k
+        while m > 0:
+            y = a[r[m - 1]]
+            if not (x < y or (math.isnan(y) and not math.isnan(x))):
+                break
+            r[m] = r[m - 1]
+            m -= 1
+        r[m] = v
+    return r
+
+
+@njit(cache=True, inline="always")
 def _narrow(i, now, nc, best, code, bma, bmb, X, Xu, V, q, L, I, tloc, start, cnt, pool_off,
             pool_rad, box, params, iparams, counters, cand_j, cand_tb, cand_d, ev_t, advance):
     """The narrow phase of body ``i``'s prediction (module docstring, step 2) over the ``nc``
@@ -242,16 +266,20 @@ def _narrow(i, now, nc, best, code, bma, bmb, X, Xu, V, q, L, I, tloc, start, cn
     if nc > 0:
         if advance:
             advance_body(i, now, X, Xu, V, q, L, I, tloc, box, dim, bc, theta)
-        order = np.argsort(cand_tb[:nc])
-        Xj = np.empty(3)
-        qj = np.empty(4)
+        order = _argsort(cand_tb, nc)
         nj = 1
         for o in range(nc):
             nj = max(nj, cnt[cand_j[o]])
-        w1s = np.empty((cnt[i], 4))
-        w2s = np.empty((nj, 4))
-        work = np.empty((7, 4))
-        R = np.empty((3, 3))
+        # one block for the scratch (each allocation costs as much as a short search step)
+        ni4 = 4 * cnt[i]
+        buf = np.empty(7 + ni4 + 4 * nj + 28 + 9)
+        Xj = buf[0:3]
+        qj = buf[3:7]
+        w1s = buf[7:7 + ni4].reshape((cnt[i], 4))
+        w2s = buf[7 + ni4:7 + ni4 + 4 * nj].reshape((nj, 4))
+        b0 = 7 + ni4 + 4 * nj
+        work = buf[b0:b0 + 28].reshape((7, 4))
+        R = buf[b0 + 28:b0 + 37].reshape((3, 3))
         si = start[i]
         offi = pool_off[si:si + cnt[i]]
         radi = pool_rad[si:si + cnt[i]]
@@ -599,16 +627,17 @@ def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
     theta = params[P_THETA]
     advance_body(i, t, X, Xu, V, q, L, I, tloc, box, dim, bc, theta)
     advance_body(j, t, X, Xu, V, q, L, I, tloc, box, dim, bc, theta)
-    Xj = np.zeros(3)  # j's centre in i's image
-    s = np.zeros(3)  # lattice vector between the unwrapped centres and that image
+    buf = np.zeros(64)  # one block for the scratch below (an allocation costs a few short steps)
+    Xj = buf[0:3]  # j's centre in i's image
+    s = buf[3:6]  # lattice vector between the unwrapped centres and that image
     for k in range(dim):
         d = image(X[j, k] - X[i, k], box[k], bc)
         Xj[k] = X[i, k] + d
         if bc == PERIODIC:  # an exact lattice vector (Xu and X differ by round-off too)
             s[k] = box[k] * math.floor(((Xu[j, k] - Xu[i, k]) - d) / box[k] + 0.5)
-    R = np.empty((3, 3))
-    xa = np.empty(3)
-    xb = np.empty(3)
+    R = buf[6:15].reshape((3, 3))
+    xa = buf[15:18]
+    xb = buf[18:21]
     ra_i = start[i] + ev_ma[i]
     rb_j = start[j] + ev_mb[i]
     quat_to_matrix(q[i], R)
@@ -619,19 +648,19 @@ def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
     for a in range(3):
         xb[a] = Xj[a] + (R[a, 0] * pool_off[rb_j, 0] + R[a, 1] * pool_off[rb_j, 1]
                          + R[a, 2] * pool_off[rb_j, 2])
-    rvec = np.empty(3)
+    rvec = buf[21:24]
     dist = 0.0
     for a in range(3):
         rvec[a] = xb[a] - xa[a]
         dist += rvec[a] * rvec[a]
     dist = math.sqrt(dist)
-    n = np.zeros(3)
-    P = np.zeros(3)
+    n = buf[24:27]
+    P = buf[27:30]
     fa = pool_rad[ra_i] / (pool_rad[ra_i] + pool_rad[rb_j])
     for a in range(dim):
         n[a] = rvec[a] / dist
         P[a] = xa[a] + fa * rvec[a]
-    u = np.empty(3)
+    u = buf[30:33]
     contact_velocity(X[i], V[i], q[i], L[i], I[i], Xj, V[j], q[j], L[j], I[j], P, u)
     un = u[0] * n[0] + u[1] * n[1] + u[2] * n[2]
     counters[C_CONTACTS] += 1
@@ -655,14 +684,14 @@ def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
     stick = iparams[I_MODEL] == STICK and not (params[P_STICK_BELOW] > 0.0
                                                 and -un >= params[P_STICK_BELOW])
     if not stick:
-        Vj0 = np.empty(3)
+        Vj0 = buf[33:36]
         for a in range(3):
             Vj0[a] = V[j, a]
         lost, _ = bounce_kernel(X[i], V[i], q[i], L[i], I[i], m[i], Xj, V[j], q[j], L[j],
                                   I[j], m[j], P, n, params[P_E], iparams[I_ROUGH] != 0,
                                   params[P_ET], dim)
         accum[A_DISSIPATED] += lost
-        J = np.empty(3)
+        J = buf[36:39]
         for a in range(3):
             J[a] = m[j] * (V[j, a] - Vj0[a])
         _cross_add(s, J, 1.0, lcorr)
@@ -677,11 +706,11 @@ def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
         compact_pool(alive, start, cnt, pool_off, pool_rad, pool_sph, iparams)
         counters[C_COMPACTIONS] += 1
     top = iparams[I_TOP]
-    Xn = np.empty(3)
-    Vn = np.empty(3)
-    qn = np.empty(4)
-    Ln = np.empty(3)
-    In = np.empty(3)
+    Xn = buf[39:42]
+    Vn = buf[42:45]
+    qn = buf[45:49]
+    Ln = buf[49:52]
+    In = buf[52:55]
     si = start[i]
     sj = start[j]
     lost = merge_kernel(X[i], V[i], q[i], L[i], I[i], m[i], pool_off[si:si + ni], Xj, V[j],
