@@ -48,7 +48,7 @@ the body is re-predicted.
 **Reference counts.** :func:`run` and the predictions allocate nothing and are compiled with
 ``_nrt=False``: numba would otherwise count references on every array each inlined call passes
 (dozens per pair looked at; most of a refresh's time). What allocates (:func:`_contact`,
-:func:`narrow_phase`: a few scratch arrays per prediction, the search itself
+:func:`narrow_phase`: one block of scratch per call, the search itself
 :func:`.contact.advance_to_contact` allocates nothing) sets ``_nrt=True`` itself, as typed copies
 inherit the flags of their first caller (:mod:`hsim.engine.loop`).
 
