@@ -48,7 +48,7 @@ the body is re-predicted.
 **Reference counts.** :func:`run` and the predictions allocate nothing and are compiled with
 ``_nrt=False``: numba would otherwise count references on every array each inlined call passes
 (dozens per pair looked at; most of a refresh's time). What allocates (:func:`_contact`,
-:func:`narrow_phase`: a few scratch arrays per prediction, the search itself
+:func:`narrow_phase`: one block of scratch per call, the search itself
 :func:`.contact.advance_to_contact` allocates nothing) sets ``_nrt=True`` itself, as typed copies
 inherit the flags of their first caller (:mod:`hsim.engine.loop`).
 
@@ -98,7 +98,7 @@ from .contact import (
     bounce_kernel,
     contact_velocity,
 )
-from .grid import G_LEVELS, G_ON, G_SKIN, cell_coord, file_body, layout, min_edge, rebin_all
+from .grid import G_LEVELS, G_ON, G_RHO, G_SKIN, cell_gap, file_body, layout, min_edge, rebin_all
 from .grid import remove as grid_remove
 from ..engine.cells import _span as gspan
 from ..engine.cells import _wrap_cell as gwrap
@@ -225,6 +225,30 @@ def _pair(i, j, now, xi0, xi1, xi2, X, V, rho, tloc, cnt, box, dim, bc, best, co
 
 
 @njit(cache=True, inline="always")
+def _argsort(a, n):
+    """``np.argsort(a[:n])``, the same order: numba's quicksort sorts fewer than 16 entries by
+    a stable insertion sort with NaNs last, which this is, without the partition stack it
+    allocates first (most of its time for the few candidates of a prediction)."""
+    if n > 15:
+        return np.argsort(a[:n])
+    r = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        r[k] = k
+    for k in range(1, n):
+        v = r[k]
+        x = a[v]
+        m = k
+        while m > 0:
+            y = a[r[m - 1]]
+            if not (x < y or (math.isnan(y) and not math.isnan(x))):
+                break
+            r[m] = r[m - 1]
+            m -= 1
+        r[m] = v
+    return r
+
+
+@njit(cache=True, inline="always")
 def _narrow(i, now, nc, best, code, bma, bmb, X, Xu, V, q, L, I, tloc, start, cnt, pool_off,
             pool_rad, box, params, iparams, counters, cand_j, cand_tb, cand_d, ev_t, advance):
     """The narrow phase of body ``i``'s prediction (module docstring, step 2) over the ``nc``
@@ -242,16 +266,20 @@ def _narrow(i, now, nc, best, code, bma, bmb, X, Xu, V, q, L, I, tloc, start, cn
     if nc > 0:
         if advance:
             advance_body(i, now, X, Xu, V, q, L, I, tloc, box, dim, bc, theta)
-        order = np.argsort(cand_tb[:nc])
-        Xj = np.empty(3)
-        qj = np.empty(4)
+        order = _argsort(cand_tb, nc)
         nj = 1
         for o in range(nc):
             nj = max(nj, cnt[cand_j[o]])
-        w1s = np.empty((cnt[i], 4))
-        w2s = np.empty((nj, 4))
-        work = np.empty((7, 4))
-        R = np.empty((3, 3))
+        # one block for the scratch (each allocation costs as much as a short search step)
+        ni4 = 4 * cnt[i]
+        buf = np.empty(7 + ni4 + 4 * nj + 28 + 9)
+        Xj = buf[0:3]
+        qj = buf[3:7]
+        w1s = buf[7:7 + ni4].reshape((cnt[i], 4))
+        w2s = buf[7 + ni4:7 + ni4 + 4 * nj].reshape((nj, 4))
+        b0 = 7 + ni4 + 4 * nj
+        work = buf[b0:b0 + 28].reshape((7, 4))
+        R = buf[b0 + 28:b0 + 37].reshape((3, 3))
         si = start[i]
         offi = pool_off[si:si + cnt[i]]
         radi = pool_rad[si:si + cnt[i]]
@@ -344,11 +372,13 @@ def predict(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
 def _level_span(x, k, lev, ri, h, gi, gf, bc):
     """The cells along axis ``k`` of level ``lev`` that meet ``[x − ri − h, x + ri + h]``
     (periodic: unwrapped coordinates, the whole axis when they would wrap onto themselves;
-    else clamped as the anchors are). A small body at a coarse level then scans two cells per
-    axis, or three, not always three."""
+    else clamped as the anchors are), as ``(lo, hi, whole)`` with ``whole`` when every cell of
+    the axis is scanned once whatever its image. A small body at a coarse level then scans two
+    cells per axis, or three, not always three."""
     nc = gi[4 + 5 * lev + k]
     if h == np.inf:
-        return gspan(0, nc, nc, bc)
+        lo, hi = gspan(0, nc, nc, bc)
+        return lo, hi, True
     f = 1 + 6 * lev
     e = gf[f + 3 + k]
     u = (x - gf[f + k]) / e
@@ -357,9 +387,9 @@ def _level_span(x, k, lev, ri, h, gi, gf, bc):
     hi = int(math.floor(u + w))
     if bc == PERIODIC:
         if hi - lo + 1 >= nc:
-            return 0, nc - 1
-        return lo, hi
-    return min(max(lo, 0), nc - 1), min(max(hi, 0), nc - 1)
+            return 0, nc - 1, True
+        return lo, hi, False
+    return min(max(lo, 0), nc - 1), min(max(hi, 0), nc - 1), False
 
 
 @njit(cache=True, _nrt=False, forceinline=True)
@@ -406,32 +436,55 @@ def predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ve
     nc = 0
     ri = rho[i] + s
     top = gi[G_LEVELS] - 1
+    a0 = anc[i, 0]
+    a1 = anc[i, 1]
+    a2 = anc[i, 2]
     for lev in range(top + 1):
         b = 4 + 5 * lev
         if gi[b + 4] == 0:
             continue
-        # partners at this level reach at most half its narrowest cell (the top: anything)
-        h = 0.5 * min_edge(lev, dim, gf) if lev < top else np.inf
-        coarse = (ri + h) * (ri + h) * (1.0 + 2.0 ** -40)  # rho[j] + s <= h at this level
-        lox, hix = _level_span(anc[i, 0], 0, lev, ri, h, gi, gf, bc)
-        loy, hiy = 0, 0
-        loz, hiz = 0, 0
+        # partners at this level reach at most M + s (M its bound of the radii, grid
+        # docstring), and at most half its narrowest cell (the top: anything)
+        h = gf[G_RHO + lev] + s
+        if lev < top:
+            h = min(h, 0.5 * min_edge(lev, dim, gf))
+        reach = ri + h
+        coarse = reach * reach * (1.0 + 2.0 ** -40)  # rho[j] + s <= h at this level
+        far = reach * reach * (1.0 + 2.0 ** -30)  # a cell's box at least this far is skipped
+        lox, hix, wx = _level_span(a0, 0, lev, ri, h, gi, gf, bc)
+        loy, hiy, wy = 0, 0, True
+        loz, hiz, wz = 0, 0, True
         if dim > 1:
-            loy, hiy = _level_span(anc[i, 1], 1, lev, ri, h, gi, gf, bc)
+            loy, hiy, wy = _level_span(a1, 1, lev, ri, h, gi, gf, bc)
         if dim > 2:
-            loz, hiz = _level_span(anc[i, 2], 2, lev, ri, h, gi, gf, bc)
+            loz, hiz, wz = _level_span(a2, 2, lev, ri, h, gi, gf, bc)
         nx, ny, nz = gi[b], gi[b + 1], gi[b + 2]
         for cz in range(loz, hiz + 1):
+            gz = cell_gap(a2, cz, 2, lev, wz, gi, gf, bc) if dim > 2 else 0.0
+            gz2 = gz * gz
+            if gz2 >= far:
+                continue
             bz = gwrap(cz, nz, bc) * ny
             for cy in range(loy, hiy + 1):
+                gy = cell_gap(a1, cy, 1, lev, wy, gi, gf, bc) if dim > 1 else 0.0
+                gyz = gz2 + gy * gy
+                if gyz >= far:
+                    continue
                 by = gi[b + 3] + (bz + gwrap(cy, ny, bc)) * nx
                 for cx in range(lox, hix + 1):
+                    gx = cell_gap(a0, cx, 0, lev, wx, gi, gf, bc)
+                    if gyz + gx * gx >= far:
+                        continue
                     j = chead[by + gwrap(cx, nx, bc)]
                     while j >= 0:
                         if j != i:
-                            d2 = 0.0
-                            for k in range(dim):
-                                d = min_image(anc[j, k] - anc[i, k], box[k], bc)
+                            d = min_image(anc[j, 0] - a0, box[0], bc)
+                            d2 = d * d
+                            if dim > 1:
+                                d = min_image(anc[j, 1] - a1, box[1], bc)
+                                d2 += d * d
+                            if dim > 2:
+                                d = min_image(anc[j, 2] - a2, box[2], bc)
                                 d2 += d * d
                             # the level's bound first: rho[j] is one more cache miss
                             lim = ri + rho[j] + s if d2 < coarse else 0.0
@@ -574,16 +627,17 @@ def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
     theta = params[P_THETA]
     advance_body(i, t, X, Xu, V, q, L, I, tloc, box, dim, bc, theta)
     advance_body(j, t, X, Xu, V, q, L, I, tloc, box, dim, bc, theta)
-    Xj = np.zeros(3)  # j's centre in i's image
-    s = np.zeros(3)  # lattice vector between the unwrapped centres and that image
+    buf = np.zeros(64)  # one block for the scratch below (an allocation costs a few short steps)
+    Xj = buf[0:3]  # j's centre in i's image
+    s = buf[3:6]  # lattice vector between the unwrapped centres and that image
     for k in range(dim):
         d = image(X[j, k] - X[i, k], box[k], bc)
         Xj[k] = X[i, k] + d
         if bc == PERIODIC:  # an exact lattice vector (Xu and X differ by round-off too)
             s[k] = box[k] * math.floor(((Xu[j, k] - Xu[i, k]) - d) / box[k] + 0.5)
-    R = np.empty((3, 3))
-    xa = np.empty(3)
-    xb = np.empty(3)
+    R = buf[6:15].reshape((3, 3))
+    xa = buf[15:18]
+    xb = buf[18:21]
     ra_i = start[i] + ev_ma[i]
     rb_j = start[j] + ev_mb[i]
     quat_to_matrix(q[i], R)
@@ -594,19 +648,19 @@ def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
     for a in range(3):
         xb[a] = Xj[a] + (R[a, 0] * pool_off[rb_j, 0] + R[a, 1] * pool_off[rb_j, 1]
                          + R[a, 2] * pool_off[rb_j, 2])
-    rvec = np.empty(3)
+    rvec = buf[21:24]
     dist = 0.0
     for a in range(3):
         rvec[a] = xb[a] - xa[a]
         dist += rvec[a] * rvec[a]
     dist = math.sqrt(dist)
-    n = np.zeros(3)
-    P = np.zeros(3)
+    n = buf[24:27]
+    P = buf[27:30]
     fa = pool_rad[ra_i] / (pool_rad[ra_i] + pool_rad[rb_j])
     for a in range(dim):
         n[a] = rvec[a] / dist
         P[a] = xa[a] + fa * rvec[a]
-    u = np.empty(3)
+    u = buf[30:33]
     contact_velocity(X[i], V[i], q[i], L[i], I[i], Xj, V[j], q[j], L[j], I[j], P, u)
     un = u[0] * n[0] + u[1] * n[1] + u[2] * n[2]
     counters[C_CONTACTS] += 1
@@ -630,14 +684,14 @@ def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
     stick = iparams[I_MODEL] == STICK and not (params[P_STICK_BELOW] > 0.0
                                                 and -un >= params[P_STICK_BELOW])
     if not stick:
-        Vj0 = np.empty(3)
+        Vj0 = buf[33:36]
         for a in range(3):
             Vj0[a] = V[j, a]
         lost, _ = bounce_kernel(X[i], V[i], q[i], L[i], I[i], m[i], Xj, V[j], q[j], L[j],
                                   I[j], m[j], P, n, params[P_E], iparams[I_ROUGH] != 0,
                                   params[P_ET], dim)
         accum[A_DISSIPATED] += lost
-        J = np.empty(3)
+        J = buf[36:39]
         for a in range(3):
             J[a] = m[j] * (V[j, a] - Vj0[a])
         _cross_add(s, J, 1.0, lcorr)
@@ -652,11 +706,11 @@ def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
         compact_pool(alive, start, cnt, pool_off, pool_rad, pool_sph, iparams)
         counters[C_COMPACTIONS] += 1
     top = iparams[I_TOP]
-    Xn = np.empty(3)
-    Vn = np.empty(3)
-    qn = np.empty(4)
-    Ln = np.empty(3)
-    In = np.empty(3)
+    Xn = buf[39:42]
+    Vn = buf[42:45]
+    qn = buf[45:49]
+    Ln = buf[49:52]
+    In = buf[52:55]
     si = start[i]
     sj = start[j]
     lost = merge_kernel(X[i], V[i], q[i], L[i], I[i], m[i], pool_off[si:si + ni], Xj, V[j],
