@@ -363,3 +363,19 @@ def build(scene):
         else:
             terms.append(PointMass(GM, _pad(f.position or (), dim), f.softening, f.eta, f.dt))
     return terms
+
+
+FIELD_TYPES = (PointMass, TidalPointMass, Uniform)  # the kick terms a scene's fields build
+
+
+def potential_change(terms, pos_before, mass_before, pos_after, mass_after, t):
+    """``ΔW_f = Σ_f [Σ_a m_a Φ_f(x_a, t) − Σ_b m_b Φ_f(x_b, t)]``: the change of the fields'
+    potential energy at time ``t`` when the particles ``(pos_before, mass_before)`` are
+    replaced by ``(pos_after, mass_after)`` (a merger's members by the merged sphere at their
+    centre of mass, an impact's pair by its pieces; mass that leaves as debris leaves the
+    sum). The fields act on each particle alone, so only the changed rows count: O(k) for
+    ``k`` rows (``docs/theory.md`` §7). ``0.0`` for no ``terms``."""
+    dw = 0.0
+    for term in terms:
+        dw += term.potential(pos_after, mass_after, t) - term.potential(pos_before, mass_before, t)
+    return dw

@@ -21,7 +21,10 @@ until nothing overlaps, so that no pair ever overlaps):
   kinetic energy (for equal spheres when the tangential speed exceeds about 0.8 of the impact
   speed). hsim keeps ``L`` exact and reports the energy honestly, as pkdgrav does; with gravity the pair potentials inside the group, which the merged point mass
   no longer carries, and the shift of the others' potential, are counted as ``energy_merged``
-  (:func:`potential_change`), so that ``K + W + dissipated + merged`` stays constant.
+  (:func:`potential_change`), and with external fields so is the change of their ``Σ m Φ``
+  when the members' mass moves to ``X`` (:func:`hsim.fields.potential_change`; both through
+  :func:`hsim.outcome.potential_change`), so that ``K + W + dissipated + merged − field work``
+  stays constant.
 
 A pair that does not merge bounces with restitution ``e`` and must leave receding
 (:func:`recede`): with ``e = 0`` the bounce leaves no normal speed at all, and round-off could
@@ -113,6 +116,7 @@ def potential_change(body, pos, mass, G):
 
     Only the terms with a member change: the pairs inside the group vanish and each other
     sphere ``l`` sees ``M`` at ``X`` instead of the members at their places. O(N).
+    Self-gravity only: the fields' share is added by :func:`hsim.outcome.potential_change`.
     """
     members = body.members
     others = np.setdiff1d(np.arange(len(pos)), members, assume_unique=True)

@@ -38,7 +38,9 @@ from .laws import threshold as th
 class ParticleView:
     """The synchronised particle arrays an outcome reads (rows of the engine), and the
     constants it needs: the box ``L`` (periodic or not), the inertia factor ``q`` of
-    ``I = q m R²`` and the gravitational constant ``G`` (``None`` without gravity).
+    ``I = q m R²``, the gravitational constant ``G`` (``None`` without gravity), and the
+    scene's external ``fields`` (kick terms of :mod:`hsim.fields`; empty without) with the
+    absolute ``time`` of the view, at which their potential is taken.
 
     A rigid-body engine's view (:meth:`hsim.aggregates.bodies.BodyEngine.particles`) has a row
     per body slot: its centre of mass, velocity, volume-equivalent radius
@@ -60,13 +62,15 @@ class ParticleView:
     spin_momentum: np.ndarray | None = None
     rotational_energy: np.ndarray | None = None
     obstacles: tuple | None = None
+    fields: tuple = ()
+    time: float = 0.0
 
 
 @dataclass(frozen=True)
 class Replacement:
     """Spheres ``body.members`` replaced by ``body`` (in the row of the first member); ``keep``
-    are the rows left; ``potential_change`` is ``W_after − W_before`` (``None`` without
-    gravity), counted as ``energy_merged``."""
+    are the rows left; ``potential_change`` is ``W_after − W_before`` of self-gravity and the
+    fields (:func:`potential_change`; ``None`` without either), counted as ``energy_merged``."""
 
     body: merging.MergedBody
     keep: np.ndarray
@@ -86,7 +90,8 @@ class Merger:
         """The merged sphere of the synchronised particles ``p`` (:class:`ParticleView`)."""
         body = merging.merge_group(self.a, self.b, p.pos, p.vel, p.rad, p.mass, p.spin,
                                    p.inertia_factor, p.L, p.periodic)
-        dw = None if p.G is None else merging.potential_change(body, p.pos, p.mass, p.G)
+        dw = potential_change(p, body.members, body.position[None, :], np.array([body.mass]),
+                              lambda: merging.potential_change(body, p.pos, p.mass, p.G))
         return Replacement(body, merging.compact(body, len(p.pos)), dw)
 
 
@@ -135,7 +140,8 @@ class Products:
     row each: ``position``, ``velocity``, ``radius``, ``mass``, ``spin``), the debris
     (``debris_mass``, its ``debris_momentum`` (d,) and ``debris_angular_momentum`` (3,) about the
     origin), the kinetic energy lost (translational + rotational, counted as dissipated),
-    ``potential_change`` (``None`` without gravity) and the impact's ``regime``, ``speed`` and
+    ``potential_change`` (self-gravity's and the fields', :func:`potential_change`; ``None``
+    without either) and the impact's ``regime``, ``speed`` and
     ``angle_deg``. ``keeps_ids`` (a bounce): the children are the parents, in order, with their
     ids; otherwise every child is a new body with a new id."""
 
@@ -277,7 +283,8 @@ def _merged(a, b, p, regime, speed, angle):
     """Products of a perfect merger (:func:`hsim.merge.merge_group`)."""
     body = merging.merge_group(a, b, p.pos, p.vel, p.rad, p.mass, p.spin, p.inertia_factor,
                                p.L, p.periodic)
-    dw = None if p.G is None else merging.potential_change(body, p.pos, p.mass, p.G)
+    dw = potential_change(p, body.members, body.position[None, :], np.array([body.mass]),
+                          lambda: merging.potential_change(body, p.pos, p.mass, p.G))
     return Products(body.members, body.position[None, :], body.velocity[None, :],
                     np.array([body.radius]), np.array([body.mass]), body.spin[None, :],
                     body.kinetic_lost, regime, speed, angle, potential_change=dw)
@@ -340,7 +347,8 @@ def _broken(a, b, d, w, p, rule, res, speed, angle):
     p_debris[:dim] = debris * V
     l_debris = merging._cross3(X[None, :], (debris * V)[None, :], dim)[0] + l_share
     # rigid bodies: the engine books W over the member spheres (hsim.aggregates.outcomes)
-    dw = None if p.G is None or p.rigid else _potential_change(rows, pos, masses, p)
+    dw = None if p.rigid else potential_change(p, rows, pos, masses,
+                                               lambda: _potential_change(rows, pos, masses, p))
     return Products(rows, pos, vel, radii, masses, spin, k_before - k_after, res.regime, speed,
                     angle, debris, p_debris, l_debris, dw)
 
@@ -557,6 +565,28 @@ def _potential_change(rows, pos, masses, p):
         return w
 
     return pairs(pos, masses) - pairs(p.pos[rows], p.mass[rows])
+
+
+def potential_change(p, rows, pos, masses, self_gravity):
+    """``W_after − W_before`` when the rows ``rows`` of the view ``p`` become the particles
+    ``masses`` at ``pos`` (the debris leaves), booked by the engine as ``energy_merged`` so
+    that ``K + W + dissipated + merged − field work`` stays at the integrator's error:
+
+    - self-gravity's change of ``W = −G Σ m_i m_j / r_ij`` (``self_gravity()``, called only
+      with gravity: :func:`hsim.merge.potential_change` for a merger, :func:`_potential_change`
+      for pieces);
+    - the fields' change of ``Σ m Φ(x, t)`` at the view's time (:func:`hsim.fields.
+      potential_change`, O(k)), only with fields: mass moved to the centre of mass, pieces
+      placed around it, debris gone.
+
+    ``None`` with neither (nothing is booked)."""
+    dw = None if p.G is None else self_gravity()
+    if p.fields:
+        from .fields import potential_change as field_change
+        df = field_change(p.fields, p.pos[rows], p.mass[rows], np.ascontiguousarray(pos),
+                          np.asarray(masses, dtype=np.float64), p.time)
+        dw = df if dw is None else dw + df
+    return dw
 
 
 def apply(engine, outcome):

@@ -602,13 +602,23 @@ class SphereEngine:
         s = self.system
         return ParticleView(s.pos, s.vel, s.rad, s.mass, s.spin, s.L, s.bc == PERIODIC,
                             self.resolver.inertia_factor,
-                            None if self.gravity is None else self.gravity.G)
+                            None if self.gravity is None else self.gravity.G,
+                            fields=self._outcome_fields(), time=self.time)
+
+    def _outcome_fields(self):
+        """The scene's external fields among the kick's terms, whose ``Σ m Φ`` an outcome
+        books (:func:`hsim.outcome.potential_change`); empty without (nothing is imported)."""
+        if not getattr(self.scene, "fields", None):
+            return ()
+        from .. import fields
+        return tuple(t for t in self.kick.fields if isinstance(t, fields.FIELD_TYPES))
 
     def replace(self, r):
         """Take replacement ``r`` (:class:`hsim.outcome.Replacement`): account for its energy,
         compact the rows and build the system and loop afresh (mass, momentum and angular
-        momentum are kept exactly; the kinetic energy lost is dissipated, the potential taken
-        inside the merged sphere goes to ``energy_merged``)."""
+        momentum are kept exactly; the kinetic energy lost is dissipated, the change of
+        potential energy, self-gravity's and the fields', goes to ``energy_merged``:
+        :func:`hsim.outcome.potential_change`)."""
         if isinstance(r, Products):
             self._replace_products(r)
             return

@@ -1,0 +1,90 @@
+"""Outcomes in external fields book the fields' potential: a merger moves its members' mass to
+their centre of mass, a fragmenting impact places pieces around it and sends debris away, and
+the change of ``Σ m Φ`` goes to ``energy_merged`` with self-gravity's (``hsim.outcome.
+potential_change``), so the energy books do not jump at an outcome."""
+import math
+
+import numpy as np
+import pytest
+
+import hsim
+from hsim import outcome as outcomes
+from hsim.engine.protocol import HOLD
+
+GM = 4 * math.pi ** 2  # AU³/yr²: one solar mass
+
+
+def swarm(collisions, gravity=True, e_rms=0.004):
+    """60 planetesimals of 1e-7 solar masses at 1 AU about the Sun, radii enlarged 40 times."""
+    sc = {"dimension": 3,
+          "particles": {"generate": {"kind": "planetesimal_disk", "n": 60, "a_min": 0.99,
+                                     "a_max": 1.01, "total_mass": 6e-6, "bulk_density": 3e6,
+                                     "e_rms": e_rms, "radius_factor": 40, "seed": 2}},
+          "fields": [{"kind": "central_mass", "GM": GM}],
+          "collisions": collisions, "run": {"until": 3.0}}
+    if gravity:
+        sc["gravity"] = {"G": GM, "method": "direct", "dt": 0.005}
+    return sc
+
+
+def books(engine, t):
+    """``(K + W + dissipated + merged − field work, Σ m Φ of the fields)`` at ``t`` from the
+    engine's rows as the outcome reads them (inside a kick step their velocities are the kicked
+    ones, which the kinetic energy lost is taken from): so only the potential's booking can
+    make the books jump at an outcome."""
+    s, kick = engine.system, engine.kick
+    pos = engine.synchronised(t)[0]
+    d = engine.diagnostics(t=t)
+    q = engine.resolver.inertia_factor
+    e = (0.5 * float(np.sum(s.mass * np.sum(s.vel ** 2, axis=1)))
+         + 0.5 * float(np.sum(q * s.mass * s.rad ** 2 * np.sum(s.spin ** 2, axis=1)))
+         + kick.potential_energy(pos, s.mass, t)
+         + d["energy_dissipated"] + d["energy_merged"] - d.get("field_work", 0.0))
+    return e, sum(f.potential(pos, s.mass, t) for f in kick.fields)
+
+
+def jumps(sc, monkeypatch):
+    """The run's summary, and per outcome the jump of the books and the change of the fields'
+    ``Σ m Φ`` (over all rows, before and after)."""
+    rows = []
+    apply = outcomes.apply
+
+    def recording(engine, outcome):
+        engine.sync(outcome.time, HOLD)
+        e0, f0 = books(engine, outcome.time)
+        apply(engine, outcome)
+        e1, f1 = books(engine, outcome.time)
+        rows.append((e1 - e0, f1 - f0))
+
+    monkeypatch.setattr(outcomes, "apply", recording)
+    sim = hsim.Simulation(sc)
+    sim.run(until=sc["run"]["until"])
+    return sim, sim.summary(), np.array(rows)
+
+
+SCENES = {
+    # five mergers in the first orbits: the fields' term is second order in the members'
+    # separation (the centre of mass is kept), ~6e-8 of |E|
+    "merge": (swarm({"model": "merge"}), 3),
+    # a hotter swarm: a super-catastrophic impact whose debris leaves the central potential
+    "leinhardt_stewart": (swarm({"model": "outcome", "law": "leinhardt_stewart",
+                                 "min_fragment_mass": 1e-8}, e_rms=0.03), 1),
+    # no self-gravity, the central field only: every contact fragments, with debris
+    "threshold": (swarm({"model": "outcome", "law": "threshold", "q_bounce": 0.0,
+                         "q_crater": 1e-12, "q_fragment": 2e-12, "min_fragment_mass": 1e-8,
+                         "ejection_speed": 0.05}, gravity=False), 3),
+}
+
+
+@pytest.mark.parametrize("name", list(SCENES))
+def test_the_books_do_not_jump_at_an_outcome_in_a_central_field(name, monkeypatch):
+    """Across each outcome the books change by round-off (measured ≤ 1.1e-15 |E₀| in all; the
+    code that booked self-gravity alone jumped by the fields' change, from 6e-8 |E₀| summed over
+    the mergers to 0.2 |E₀| for the threshold law's debris), while that change is at least 1e5
+    times the tolerance."""
+    sc, least = SCENES[name]
+    sim, summary, rows = jumps(sc, monkeypatch)
+    e0 = abs(summary["energy_initial"])
+    assert len(rows) >= least
+    assert np.sum(np.abs(rows[:, 1])) >= 1e-8 * e0
+    assert np.sum(np.abs(rows[:, 0])) <= 1e-13 * e0
