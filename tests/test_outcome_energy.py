@@ -28,15 +28,20 @@ def swarm(collisions, gravity=True, e_rms=0.004):
 
 
 def books(engine, t):
-    """``(K + W + dissipated + merged − field work, Σ m Φ of the fields)`` at ``t`` from the
-    engine's rows as the outcome reads them (inside a kick step their velocities are the kicked
-    ones, which the kinetic energy lost is taken from): so only the potential's booking can
-    make the books jump at an outcome."""
+    """``(K + W + dissipated + merged − field work, Σ m Φ of the fields)`` at ``t``, with the
+    velocities as the outcome reads them: inside a kick step, the kicked ones synchronised by
+    the fields' share ``a_f(x) (t − t₀ − h/2)`` (without self-gravity these are the
+    diagnostics' own; self-gravity's share the outcome leaves out), so that only the booking
+    can make the books jump at an outcome."""
     s, kick = engine.system, engine.kick
     pos = engine.synchronised(t)[0]
+    vel = np.array(s.vel)
+    if kick.open:
+        for f in kick.fields:
+            vel += f.accelerations(pos, s.mass, t) * (0.5 * kick.step - (kick.next_kick - t))
     d = engine.diagnostics(t=t)
     q = engine.resolver.inertia_factor
-    e = (0.5 * float(np.sum(s.mass * np.sum(s.vel ** 2, axis=1)))
+    e = (0.5 * float(np.sum(s.mass * np.sum(vel ** 2, axis=1)))
          + 0.5 * float(np.sum(q * s.mass * s.rad ** 2 * np.sum(s.spin ** 2, axis=1)))
          + kick.potential_energy(pos, s.mass, t)
          + d["energy_dissipated"] + d["energy_merged"] - d.get("field_work", 0.0))
@@ -78,7 +83,7 @@ SCENES = {
 
 @pytest.mark.parametrize("name", list(SCENES))
 def test_the_books_do_not_jump_at_an_outcome_in_a_central_field(name, monkeypatch):
-    """Across each outcome the books change by round-off (measured ≤ 1.1e-15 |E₀| in all; the
+    """Across each outcome the books change by round-off (measured ≤ 1.5e-15 |E₀| in all; the
     code that booked self-gravity alone jumped by the fields' change, from 6e-8 |E₀| summed over
     the mergers to 0.2 |E₀| for the threshold law's debris), while that change is at least 1e5
     times the tolerance."""
@@ -88,3 +93,17 @@ def test_the_books_do_not_jump_at_an_outcome_in_a_central_field(name, monkeypatc
     assert len(rows) >= least
     assert np.sum(np.abs(rows[:, 1])) >= 1e-8 * e0
     assert np.sum(np.abs(rows[:, 0])) <= 1e-13 * e0
+
+
+def test_a_fragmenting_swarm_keeps_the_energy_error_of_a_bouncing_one(monkeypatch):
+    """Without self-gravity the books are the diagnostics' own: the fragmenting swarm ends with
+    the energy error of the same swarm whose contacts all bounce (the integrator's; measured
+    -1.6e-9 against -6.3e-8), where booking self-gravity alone left 0.2 (the debris' potential)
+    and reading the kicked velocities unsynchronised 3.6e-6 (the debris' kinetic energy)."""
+    sc, _ = SCENES["threshold"]
+    bounce = swarm(dict(sc["collisions"], q_crater=1e9, q_fragment=2e9), gravity=False)
+    _, s_bounce, rows_bounce = jumps(bounce, monkeypatch)
+    sim, s_frag, rows = jumps(sc, monkeypatch)
+    assert len(rows_bounce) >= 3 and len(rows) >= 3 and s_frag["debris_mass"] > 0
+    assert s_bounce["outcomes"] == s_bounce["bounces"]
+    assert abs(s_frag["energy_error"]) <= 2 * abs(s_bounce["energy_error"])

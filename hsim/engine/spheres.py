@@ -600,10 +600,29 @@ class SphereEngine:
     def particles(self):
         """The synchronised rows an outcome reads (:class:`hsim.outcome.ParticleView`)."""
         s = self.system
-        return ParticleView(s.pos, s.vel, s.rad, s.mass, s.spin, s.L, s.bc == PERIODIC,
-                            self.resolver.inertia_factor,
+        fields = self._outcome_fields()
+        return ParticleView(s.pos, self._field_synchronised(fields, s.pos, s.vel, 1.0), s.rad,
+                            s.mass, s.spin, s.L, s.bc == PERIODIC, self.resolver.inertia_factor,
                             None if self.gravity is None else self.gravity.G,
-                            fields=self._outcome_fields(), time=self.time)
+                            fields=fields, time=self.time)
+
+    def _field_synchronised(self, fields, pos, vel, sign):
+        """``vel`` with the fields' share of the synchronisation (:meth:`synchronised`), ``v +
+        sign · a_f(x) (t − t₀ − h/2)`` at ``pos`` inside an open kick step (a copy; ``vel``
+        itself otherwise). An outcome reads the rows with ``sign = 1``, so that the kinetic
+        energy it books as lost (the debris' included) is the one the diagnostics see, and its
+        new rows go back with ``sign = −1``: the closing kick then ends them where a
+        synchronised point would. The fields act on each row alone, so the other rows keep
+        their synchronised velocities; self-gravity's share is left as it was."""
+        k = self.kick
+        if not fields or not k.open:
+            return vel
+        h = sign * (0.5 * k.step - (k.next_kick - self.time))
+        v = np.array(vel, dtype=np.float64)
+        pos = np.ascontiguousarray(pos, dtype=np.float64)
+        for term in fields:
+            term.kick(pos, v, None, self.time, h)
+        return v
 
     def _outcome_fields(self):
         """The scene's external fields among the kick's terms, whose ``Σ m Φ`` an outcome
@@ -630,7 +649,9 @@ class SphereEngine:
         s.counters[MERGES] += len(body.members) - 1
         s.counters[EVENTS] += 1
         first = body.members[0]
-        s.pos[first], s.vel[first], s.spin[first] = body.position, body.velocity, body.spin
+        s.pos[first], s.spin[first] = body.position, body.spin
+        s.vel[first] = self._field_synchronised(self._outcome_fields(), body.position[None, :],
+                                                body.velocity[None, :], -1.0)[0]
         s.rad[first], s.mass[first] = body.radius, body.mass
         s.ncoll[first] = int(np.sum(s.ncoll[body.members])) + 1
         keep = r.keep
@@ -655,8 +676,11 @@ class SphereEngine:
         s.accum[DISSIPATED] += r.kinetic_lost
         s.counters[EVENTS] += 1
         g = self.genealogy
+        fields = self._outcome_fields()
         if r.keeps_ids:
-            s.vel[r.parents], s.spin[r.parents] = r.velocity, r.spin
+            s.vel[r.parents] = self._field_synchronised(fields, s.pos[r.parents], r.velocity,
+                                                        -1.0)
+            s.spin[r.parents] = r.spin
             s.ncoll[r.parents] += 1
             g.record_kept(self.time, r.regime, r.speed, r.angle_deg, s.ids[r.parents])
             keep = np.arange(s.n)
@@ -682,7 +706,8 @@ class SphereEngine:
             cstate = cat([cstate[keep], np.zeros((k, *cstate.shape[1:]), cstate.dtype)])
             cint = cat([cint[keep], np.zeros((k, *cint.shape[1:]), cint.dtype)])
         new = System(dim=s.dim, bc=s.bc, L=s.L, pos=cat([s.pos[keep], r.position[:k]]),
-                     vel=cat([s.vel[keep], r.velocity[:k]]), rad=cat([s.rad[keep], r.radius[:k]]),
+                     vel=cat([s.vel[keep], self._field_synchronised(
+                         fields, r.position[:k], r.velocity[:k], -1.0)]), rad=cat([s.rad[keep], r.radius[:k]]),
                      mass=cat([s.mass[keep], r.mass[:k]]), e_wall=s.e_wall,
                      spin=cat([s.spin[keep], r.spin[:k]]), ncoll=cat([s.ncoll[keep], ncoll]),
                      cstate=cstate, cint=cint,
