@@ -107,3 +107,31 @@ def test_a_fragmenting_swarm_keeps_the_energy_error_of_a_bouncing_one(monkeypatc
     assert len(rows_bounce) >= 3 and len(rows) >= 3 and s_frag["debris_mass"] > 0
     assert s_bounce["outcomes"] == s_bounce["bounces"]
     assert abs(s_frag["energy_error"]) <= 2 * abs(s_bounce["energy_error"])
+
+
+def tidal_cloud(collisions):
+    """200 spheres of a hot cloud near the origin of the frame falling with it about a point
+    mass on a circular path (the tidal field, time dependent: its work is booked as
+    ``field_work``)."""
+    return {"dimension": 3, "box": {"kind": "open"},
+            "particles": {"generate": {"kind": "uniform_sphere", "n": 200,
+                                       "packing_fraction": 0.05, "temperature": 1.0,
+                                       "seed": 1}, "radius": 0.05, "mass": 1.0},
+            "fields": [{"kind": "point_mass", "GM": 1e4,
+                        "path": {"kind": "circular", "radius": 10.0}}],
+            "collisions": collisions, "run": {"until": 0.3}}
+
+
+def test_mergers_in_a_tidal_field_keep_the_field_work_and_the_energy_error(monkeypatch):
+    """A merger inside a kick step keeps the work of the field so far (it is taken at the rows
+    then, and the merger takes no time): the books do not jump (measured 1.3e-14 |E₀| summed
+    over 71 mergers; 7.8e-5 when the work followed the new rows, 5e-3 booking no field at all),
+    and the run ends with the energy error of the same cloud bouncing elastically (measured
+    -2.6e-4 against -8.0e-4: the integrator's)."""
+    _, s_merge, rows = jumps(tidal_cloud({"model": "merge", "merge": "always"}), monkeypatch)
+    _, s_elastic, _ = jumps(tidal_cloud({"model": "elastic"}), monkeypatch)
+    e0 = abs(s_merge["energy_initial"])
+    assert len(rows) >= 50 and s_merge["field_work"] != 0.0
+    assert np.sum(np.abs(rows[:, 1])) >= 1e-3 * e0
+    assert np.sum(np.abs(rows[:, 0])) <= 1e-12 * e0
+    assert abs(s_merge["energy_error"]) <= 2 * abs(s_elastic["energy_error"])

@@ -632,6 +632,24 @@ class SphereEngine:
         from .. import fields
         return tuple(t for t in self.kick.fields if isinstance(t, fields.FIELD_TYPES))
 
+    def _keep_field_work(self, fields, pos_before, mass_before, pos_after, mass_after):
+        """Keep the work of fields on paths so far (:meth:`hsim.leapfrog.Kick.work`) as it was
+        across an outcome at ``t`` inside an open kick step: that work is taken at the rows
+        then, ``Σ m [Φ(x, t) − Φ(x, t₀)]``, and the outcome takes no time. So ``field_work``
+        loses ``ΔW_f(t) − ΔW_f(t₀)`` (:func:`hsim.fields.potential_change` of the changed rows),
+        which also leaves the step's closing trapezoid the work of the old rows up to ``t`` and
+        of the new ones after it, to first order."""
+        k = self.kick
+        moving = [f for f in fields if f.time_dependent]
+        if not moving or not k.open:
+            return
+        from ..fields import potential_change
+        t0 = k.next_kick - k.step
+        rows = (np.ascontiguousarray(pos_before), np.ascontiguousarray(mass_before),
+                np.ascontiguousarray(pos_after), np.ascontiguousarray(mass_after))
+        k.field_work -= (potential_change(moving, *rows, self.time)
+                         - potential_change(moving, *rows, t0))
+
     def replace(self, r):
         """Take replacement ``r`` (:class:`hsim.outcome.Replacement`): account for its energy,
         compact the rows and build the system and loop afresh (mass, momentum and angular
@@ -649,8 +667,12 @@ class SphereEngine:
         s.counters[MERGES] += len(body.members) - 1
         s.counters[EVENTS] += 1
         first = body.members[0]
+        fields = self._outcome_fields()
+        if fields:
+            self._keep_field_work(fields, s.pos[body.members], s.mass[body.members],
+                                  body.position[None, :], np.array([body.mass]))
         s.pos[first], s.spin[first] = body.position, body.spin
-        s.vel[first] = self._field_synchronised(self._outcome_fields(), body.position[None, :],
+        s.vel[first] = self._field_synchronised(fields, body.position[None, :],
                                                 body.velocity[None, :], -1.0)[0]
         s.rad[first], s.mass[first] = body.radius, body.mass
         s.ncoll[first] = int(np.sum(s.ncoll[body.members])) + 1
@@ -686,6 +708,9 @@ class SphereEngine:
             keep = np.arange(s.n)
             children = 0
         else:
+            if fields:
+                self._keep_field_work(fields, s.pos[r.parents], s.mass[r.parents], r.position,
+                                      r.mass)
             ids = g.new_ids(len(r.mass))
             if ids is None:
                 self._too_big(f"{len(r.mass)} new ids beyond the run's",
