@@ -19,8 +19,9 @@ until nothing overlaps, so that no pair ever overlaps):
   dissipated. It can be negative: a grazing merger puts the pair's orbital angular momentum into
   the spin of a sphere smaller than the pair, ``L²/(2qMR²)``, which may exceed the relative
   kinetic energy (for equal spheres when the tangential speed exceeds about 0.8 of the impact
-  speed). hsim keeps ``L`` exact and reports the energy honestly, as pkdgrav does; with gravity the pair potentials inside the group, which the merged point mass
-  no longer carries, and the shift of the others' potential, are counted as ``energy_merged``
+  speed). hsim keeps ``L`` exact and reports the energy honestly, as pkdgrav does; with
+  gravity the pair potentials inside the group, which the merged point mass no longer carries,
+  and the shift of the others' potential, are counted as ``energy_merged``
   (:func:`potential_change`), and with external fields so is the change of their ``Σ m Φ``
   when the members' mass moves to ``X`` (:func:`hsim.fields.potential_change`; both through
   :func:`hsim.outcome.potential_change`), so that ``K + W + dissipated + merged − field work``

@@ -40,7 +40,9 @@ class ParticleView:
     constants it needs: the box ``L`` (periodic or not), the inertia factor ``q`` of
     ``I = q m R²``, the gravitational constant ``G`` (``None`` without gravity), and the
     scene's external ``fields`` (kick terms of :mod:`hsim.fields`; empty without) with the
-    absolute ``time`` of the view, at which their potential is taken.
+    absolute ``time`` of the view, at which their potential is taken (with fields, the sphere
+    engine's ``vel`` inside a kick step are synchronised by the fields' share of the kick:
+    :meth:`hsim.engine.spheres.SphereEngine.particles`).
 
     A rigid-body engine's view (:meth:`hsim.aggregates.bodies.BodyEngine.particles`) has a row
     per body slot: its centre of mass, velocity, volume-equivalent radius

@@ -598,7 +598,10 @@ class SphereEngine:
 
     # -- outcomes (hsim.outcome) --------------------------------------------------------------
     def particles(self):
-        """The synchronised rows an outcome reads (:class:`hsim.outcome.ParticleView`)."""
+        """The synchronised rows an outcome reads (:class:`hsim.outcome.ParticleView`), with
+        the scene's fields and the time (their potential's change is booked; inside a kick
+        step the velocities get the fields' share of the synchronisation,
+        :meth:`_field_synchronised`)."""
         s = self.system
         fields = self._outcome_fields()
         return ParticleView(s.pos, self._field_synchronised(fields, s.pos, s.vel, 1.0), s.rad,
@@ -730,9 +733,9 @@ class SphereEngine:
         if cstate.shape[0]:
             cstate = cat([cstate[keep], np.zeros((k, *cstate.shape[1:]), cstate.dtype)])
             cint = cat([cint[keep], np.zeros((k, *cint.shape[1:]), cint.dtype)])
+        vel = self._field_synchronised(fields, r.position[:k], r.velocity[:k], -1.0)
         new = System(dim=s.dim, bc=s.bc, L=s.L, pos=cat([s.pos[keep], r.position[:k]]),
-                     vel=cat([s.vel[keep], self._field_synchronised(
-                         fields, r.position[:k], r.velocity[:k], -1.0)]), rad=cat([s.rad[keep], r.radius[:k]]),
+                     vel=cat([s.vel[keep], vel]), rad=cat([s.rad[keep], r.radius[:k]]),
                      mass=cat([s.mass[keep], r.mass[:k]]), e_wall=s.e_wall,
                      spin=cat([s.spin[keep], r.spin[:k]]), ncoll=cat([s.ncoll[keep], ncoll]),
                      cstate=cstate, cint=cint,
