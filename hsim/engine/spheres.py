@@ -598,17 +598,67 @@ class SphereEngine:
 
     # -- outcomes (hsim.outcome) --------------------------------------------------------------
     def particles(self):
-        """The synchronised rows an outcome reads (:class:`hsim.outcome.ParticleView`)."""
+        """The synchronised rows an outcome reads (:class:`hsim.outcome.ParticleView`), with
+        the scene's fields and the time (their potential's change is booked; inside a kick
+        step the velocities get the fields' share of the synchronisation,
+        :meth:`_field_synchronised`)."""
         s = self.system
-        return ParticleView(s.pos, s.vel, s.rad, s.mass, s.spin, s.L, s.bc == PERIODIC,
-                            self.resolver.inertia_factor,
-                            None if self.gravity is None else self.gravity.G)
+        fields = self._outcome_fields()
+        return ParticleView(s.pos, self._field_synchronised(fields, s.pos, s.vel, 1.0), s.rad,
+                            s.mass, s.spin, s.L, s.bc == PERIODIC, self.resolver.inertia_factor,
+                            None if self.gravity is None else self.gravity.G,
+                            fields=fields, time=self.time)
+
+    def _field_synchronised(self, fields, pos, vel, sign):
+        """``vel`` with the fields' share of the synchronisation (:meth:`synchronised`), ``v +
+        sign · a_f(x) (t − t₀ − h/2)`` at ``pos`` inside an open kick step (a copy; ``vel``
+        itself otherwise). An outcome reads the rows with ``sign = 1``, so that the kinetic
+        energy it books as lost (the debris' included) is the one the diagnostics see, and its
+        new rows go back with ``sign = −1``: the closing kick then ends them where a
+        synchronised point would. The fields act on each row alone, so the other rows keep
+        their synchronised velocities; self-gravity's share is left as it was."""
+        k = self.kick
+        if not fields or not k.open:
+            return vel
+        h = sign * (0.5 * k.step - (k.next_kick - self.time))
+        v = np.array(vel, dtype=np.float64)
+        pos = np.ascontiguousarray(pos, dtype=np.float64)
+        for term in fields:
+            term.kick(pos, v, None, self.time, h)
+        return v
+
+    def _outcome_fields(self):
+        """The scene's external fields among the kick's terms, whose ``Σ m Φ`` an outcome
+        books (:func:`hsim.outcome.potential_change`); empty without (nothing is imported)."""
+        if not getattr(self.scene, "fields", None):
+            return ()
+        from .. import fields
+        return tuple(t for t in self.kick.fields if isinstance(t, fields.FIELD_TYPES))
+
+    def _keep_field_work(self, fields, pos_before, mass_before, pos_after, mass_after):
+        """Keep the work of fields on paths so far (:meth:`hsim.leapfrog.Kick.work`) as it was
+        across an outcome at ``t`` inside an open kick step: that work is taken at the rows
+        then, ``Σ m [Φ(x, t) − Φ(x, t₀)]``, and the outcome takes no time. So ``field_work``
+        loses ``ΔW_f(t) − ΔW_f(t₀)`` (:func:`hsim.fields.potential_change` of the changed rows),
+        which also leaves the step's closing trapezoid the work of the old rows up to ``t`` and
+        of the new ones after it, to first order."""
+        k = self.kick
+        moving = [f for f in fields if f.time_dependent]
+        if not moving or not k.open:
+            return
+        from ..fields import potential_change
+        t0 = k.next_kick - k.step
+        rows = (np.ascontiguousarray(pos_before), np.ascontiguousarray(mass_before),
+                np.ascontiguousarray(pos_after), np.ascontiguousarray(mass_after))
+        k.field_work -= (potential_change(moving, *rows, self.time)
+                         - potential_change(moving, *rows, t0))
 
     def replace(self, r):
         """Take replacement ``r`` (:class:`hsim.outcome.Replacement`): account for its energy,
         compact the rows and build the system and loop afresh (mass, momentum and angular
-        momentum are kept exactly; the kinetic energy lost is dissipated, the potential taken
-        inside the merged sphere goes to ``energy_merged``)."""
+        momentum are kept exactly; the kinetic energy lost is dissipated, the change of
+        potential energy, self-gravity's and the fields', goes to ``energy_merged``:
+        :func:`hsim.outcome.potential_change`)."""
         if isinstance(r, Products):
             self._replace_products(r)
             return
@@ -620,7 +670,13 @@ class SphereEngine:
         s.counters[MERGES] += len(body.members) - 1
         s.counters[EVENTS] += 1
         first = body.members[0]
-        s.pos[first], s.vel[first], s.spin[first] = body.position, body.velocity, body.spin
+        fields = self._outcome_fields()
+        if fields:
+            self._keep_field_work(fields, s.pos[body.members], s.mass[body.members],
+                                  body.position[None, :], np.array([body.mass]))
+        s.pos[first], s.spin[first] = body.position, body.spin
+        s.vel[first] = self._field_synchronised(fields, body.position[None, :],
+                                                body.velocity[None, :], -1.0)[0]
         s.rad[first], s.mass[first] = body.radius, body.mass
         s.ncoll[first] = int(np.sum(s.ncoll[body.members])) + 1
         keep = r.keep
@@ -645,13 +701,19 @@ class SphereEngine:
         s.accum[DISSIPATED] += r.kinetic_lost
         s.counters[EVENTS] += 1
         g = self.genealogy
+        fields = self._outcome_fields()
         if r.keeps_ids:
-            s.vel[r.parents], s.spin[r.parents] = r.velocity, r.spin
+            s.vel[r.parents] = self._field_synchronised(fields, s.pos[r.parents], r.velocity,
+                                                        -1.0)
+            s.spin[r.parents] = r.spin
             s.ncoll[r.parents] += 1
             g.record_kept(self.time, r.regime, r.speed, r.angle_deg, s.ids[r.parents])
             keep = np.arange(s.n)
             children = 0
         else:
+            if fields:
+                self._keep_field_work(fields, s.pos[r.parents], s.mass[r.parents], r.position,
+                                      r.mass)
             ids = g.new_ids(len(r.mass))
             if ids is None:
                 self._too_big(f"{len(r.mass)} new ids beyond the run's",
@@ -671,8 +733,9 @@ class SphereEngine:
         if cstate.shape[0]:
             cstate = cat([cstate[keep], np.zeros((k, *cstate.shape[1:]), cstate.dtype)])
             cint = cat([cint[keep], np.zeros((k, *cint.shape[1:]), cint.dtype)])
+        vel = self._field_synchronised(fields, r.position[:k], r.velocity[:k], -1.0)
         new = System(dim=s.dim, bc=s.bc, L=s.L, pos=cat([s.pos[keep], r.position[:k]]),
-                     vel=cat([s.vel[keep], r.velocity[:k]]), rad=cat([s.rad[keep], r.radius[:k]]),
+                     vel=cat([s.vel[keep], vel]), rad=cat([s.rad[keep], r.radius[:k]]),
                      mass=cat([s.mass[keep], r.mass[:k]]), e_wall=s.e_wall,
                      spin=cat([s.spin[keep], r.spin[:k]]), ncoll=cat([s.ncoll[keep], ncoll]),
                      cstate=cstate, cint=cint,
