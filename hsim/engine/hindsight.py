@@ -782,10 +782,16 @@ class HindsightEngine:
 
     # -- outcomes (hsim.outcome) --------------------------------------------------------------
     def particles(self):
-        """The rows an outcome reads (:class:`hsim.outcome.ParticleView`), synchronised."""
+        """The rows an outcome reads (:class:`hsim.outcome.ParticleView`), synchronised, with
+        the scene's external fields, whose ``Σ m Φ`` a merger books."""
         G = None if self.scene.gravity is None else float(self.scene.gravity.G)
+        fields = ()
+        if getattr(self.scene, "fields", None):
+            from .. import fields as F
+            fields = tuple(t for t in self.kick.terms if isinstance(t, F.FIELD_TYPES))
         return outcomes.ParticleView(self.pos, self.vel, self.rad, self.mass, self.spin,
-                                     self.box, self.periodic, self.resolver.inertia_factor, G)
+                                     self.box, self.periodic, self.resolver.inertia_factor, G,
+                                     fields=fields, time=self.time)
 
     def replace(self, r):
         """Take a :class:`hsim.outcome.Replacement` (a merger): the merged sphere in the row of

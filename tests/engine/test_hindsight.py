@@ -8,6 +8,7 @@ import pytest
 import hsim
 from hsim.engine.hindsight import (HindsightEngine, aarseth_step, derivatives,
                                    overlapping_pairs)
+from hsim.engine.protocol import HOLD
 from hsim.errors import SceneError
 
 
@@ -297,3 +298,35 @@ def test_periodic_gas_keeps_momentum_and_positions_in_the_box():
     assert np.max(np.abs(st["mass"] @ st["velocity"] - p0)) < 1e-12
     assert abs(s["energy_error"]) < 1e-12 and s["energy_dissipated"] == 0.0
     assert np.all((st["position"] >= 0) & (st["position"] < L))
+
+
+def test_a_merger_in_a_field_books_the_fields_potential(monkeypatch):
+    """A pair merging (``merge: always``) at distance ~5 from a central mass (GM = 10, no
+    self-gravity): the merged sphere sits at the members' centre of mass, where the field's
+    ``Σ m Φ`` differs from the members' (second order in their separation), and that change
+    goes to ``energy_merged`` (``−ΔW_f``), taken from the rows just before and after."""
+    import hsim.outcome as outcome
+    booked = []
+    real = outcome.apply
+
+    def recording(engine, o):
+        engine.sync(o.time, HOLD)
+        f = [t for t in engine.kick.terms if hasattr(t, "potential")]
+        w0 = sum(t.potential(engine.pos, engine.mass, o.time) for t in f)
+        m0 = engine.accum["energy_merged"]
+        real(engine, o)
+        w1 = sum(t.potential(engine.pos, engine.mass, o.time) for t in f)
+        booked.append((w1 - w0, engine.accum["energy_merged"] - m0))
+
+    monkeypatch.setattr(outcome, "apply", recording)
+    sc = pair_scene(3.0, 1.0, 0.001)
+    sc["particles"]["position"] = [[0.0, 5.0, 0.0], [3.0, 5.0, 0.0]]
+    sc["fields"] = [{"kind": "central_mass", "GM": 10.0}]  # its step rule sets the drifts
+    del sc["detection"]["dt"]
+    sc["collisions"] = {"model": "merge", "merge": "always"}
+    sim = hsim.Simulation(sc)
+    sim.run(until=2.0)
+    assert len(booked) == 1
+    dw, dm = booked[0]
+    assert abs(dw) > 1e-4  # the members were ~1 apart at r ~ 5: ΔΦ is not round-off
+    assert dm == pytest.approx(-dw, rel=1e-12)
