@@ -9,7 +9,7 @@ fraction 0.004 and temperature 1 in a periodic box, sticking at first contact. F
   as every body is re-predicted there);
 - ``events_per_cpu_s``: *contacts* (the events a user sees: every resolved contact, here a
   merge) per CPU-second over the first ``n/4`` merges after a warm-up of ``n/100`` (the mean
-  cluster size goes from 1.01 to 1.33 in the timed part);
+  cluster size goes from 1.01 to 1.35 in the timed part);
 - ``refreshes_per_event``: re-predictions per contact (bodies leaving their skin or meeting a
   periodic image; events of the queue that change nothing), and ``queue_events_per_cpu_s``,
   contacts, refreshes and stale events together per CPU-second;
@@ -65,7 +65,7 @@ def point(n, broad_phase, log):
     c0 = eng.a.counters.copy()
     timed = n // 4
     t0 = time.process_time()
-    sim.run(events=warm + timed)
+    sim.run(events=timed)  # run(events=k) counts from the call
     cpu = time.process_time() - t0
     dc = eng.a.counters - c0
     contacts = int(dc[E.C_CONTACTS])
