@@ -368,6 +368,15 @@ def build(scene):
 FIELD_TYPES = (PointMass, TidalPointMass, Uniform)  # the kick terms a scene's fields build
 
 
+def of_kick(kick):
+    """The external fields among the terms of ``kick`` (:class:`hsim.leapfrog.Kick`), as a
+    tuple: what an outcome books the ``Σ m Φ`` of (:func:`potential_change`); empty for no
+    kick."""
+    if kick is None:
+        return ()
+    return tuple(t for t in kick.terms if isinstance(t, FIELD_TYPES))
+
+
 def potential_change(terms, pos_before, mass_before, pos_after, mass_after, t):
     """``ΔW_f = Σ_f [Σ_a m_a Φ_f(x_a, t) − Σ_b m_b Φ_f(x_b, t)]``: the change of the fields'
     potential energy at time ``t`` when the particles ``(pos_before, mass_before)`` are

@@ -780,7 +780,7 @@ class BodyEngine(BodyOutcomes):
         if overlap:
             if pos is None:
                 pos, _ = self._members(a)
-            held = slice(None) if self.genealogy is None else a.owner >= 0
+            held = self._held(a)
             d["max_overlap"] = float(E.max_member_overlap(
                 pos[held], self.sphere_radius[held], a.owner[held], a.box, self.dim, self.bc))
         return d
@@ -895,12 +895,7 @@ class BodyEngine(BodyOutcomes):
         time ``t`` (the sum over the kick's terms, on the rows of :meth:`_kick_rows`)."""
         a = self.a if a is None else a
         acc = np.zeros((self.n, 3))
-        if self.free_rows:
-            held = a.owner >= 0
-            acc[held, :self.dim] = self.kick.accelerations(pos[held, :self.dim],
-                                                           self.sphere_mass[held], t)
-        else:
-            acc[:, :self.dim] = self.kick.accelerations(pos[:, :self.dim], self.sphere_mass, t)
+        acc[self._held(a), :self.dim] = self.kick.accelerations(*self._kick_rows(pos, a), t)
         F = np.zeros((self.n, 3))
         T = np.zeros((self.n, 3))
         E.body_forces(pos, acc, self.sphere_mass, a.X, a.alive, a.start, a.cnt, a.pool_sph, F, T)
@@ -911,10 +906,13 @@ class BodyEngine(BodyOutcomes):
         in a run with free rows (:attr:`free_rows`), the rows a body holds (a free row has mass
         0 at the origin: it pulls nothing, has no place in a tree or a step rule, and a body
         sums no acceleration of it)."""
-        if not self.free_rows:
-            return pos[:, :self.dim], self.sphere_mass
-        held = (self.a if a is None else a).owner >= 0
+        held = self._held(self.a if a is None else a)
         return pos[held, :self.dim], self.sphere_mass[held]
+
+    def _held(self, a):
+        """The sphere rows a body holds: every row (a slice, no copy), or in a run with free
+        rows (:attr:`free_rows`) the mask ``owner >= 0``."""
+        return a.owner >= 0 if self.free_rows else slice(None)
 
     def _kick(self, F, T, h):
         """``V_b += F_b/m_b · h``, ``L_b += τ_b · h`` for every live body."""

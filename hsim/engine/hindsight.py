@@ -788,7 +788,7 @@ class HindsightEngine:
         fields = ()
         if getattr(self.scene, "fields", None):
             from .. import fields as F
-            fields = tuple(t for t in self.kick.terms if isinstance(t, F.FIELD_TYPES))
+            fields = F.of_kick(self.kick)
         return outcomes.ParticleView(self.pos, self.vel, self.rad, self.mass, self.spin,
                                      self.box, self.periodic, self.resolver.inertia_factor, G,
                                      fields=fields, time=self.time)

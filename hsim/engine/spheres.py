@@ -633,7 +633,7 @@ class SphereEngine:
         if not getattr(self.scene, "fields", None):
             return ()
         from .. import fields
-        return tuple(t for t in self.kick.fields if isinstance(t, fields.FIELD_TYPES))
+        return fields.of_kick(self.kick)
 
     def _keep_field_work(self, fields, pos_before, mass_before, pos_after, mass_after):
         """Keep the work of fields on paths so far (:meth:`hsim.leapfrog.Kick.work`) as it was
