@@ -59,11 +59,12 @@ from numba import njit
 
 from hsim.predict import contact_dt
 
-from .rigid import _bad, spin_of, world_inertia
+from .rigid import _bad, _spin3, spin_of, world_inertia
 from .rotation import free_rotate, izz, quat_to_matrix, rotate_inv3, rotational_energy
 
 __all__ = ["Contact", "first_contact", "bounce", "contact_geometry", "first_contact_kernel",
-           "advance_to_contact", "bounce_kernel", "contact_velocity", "min_gap"]
+           "advance_to_contact", "bounce_kernel", "contact_velocity", "contact_velocity_in",
+           "min_gap"]
 
 FOUND, NONE, STALLED = 0, 1, 2
 """Status codes of :func:`first_contact_kernel`."""
@@ -362,21 +363,27 @@ def contact_velocity(X1, V1, q1, L1, I1, X2, V2, q2, L2, I2, P, u):
     """Relative velocity ``u = (V_2 + ω_2 × c_2) − (V_1 + ω_1 × c_1)`` of the material points at
     ``P`` (``c_i = P − X_i``) into ``u`` (3); ``u·n < 0`` means approaching (e.g. for a rule
     that sticks below an impact speed and bounces above it)."""
-    w = np.empty(3)
-    c = np.empty(3)
-    t = np.empty(3)
-    spin_of(q2, L2, I2, w)
-    for a in range(3):
-        c[a] = P[a] - X2[a]
-    _cross(w, c, t)
-    for a in range(3):
-        u[a] = V2[a] + t[a]
-    spin_of(q1, L1, I1, w)
-    for a in range(3):
-        c[a] = P[a] - X1[a]
-    _cross(w, c, t)
-    for a in range(3):
-        u[a] -= V1[a] + t[a]
+    contact_velocity_in(X1, V1, q1, L1, I1, X2, V2, q2, L2, I2, P, u, np.empty((3, 3)))
+
+
+@njit(cache=True, _nrt=False)
+def contact_velocity_in(X1, V1, q1, L1, I1, X2, V2, q2, L2, I2, P, u, R):
+    """:func:`contact_velocity` with ``R`` (3×3) as scratch, allocating nothing (the same
+    operations)."""
+    w0, w1, w2 = _spin3(q2, L2, I2, R)
+    c0 = P[0] - X2[0]
+    c1 = P[1] - X2[1]
+    c2 = P[2] - X2[2]
+    u[0] = V2[0] + (w1 * c2 - w2 * c1)
+    u[1] = V2[1] + (w2 * c0 - w0 * c2)
+    u[2] = V2[2] + (w0 * c1 - w1 * c0)
+    w0, w1, w2 = _spin3(q1, L1, I1, R)
+    c0 = P[0] - X1[0]
+    c1 = P[1] - X1[1]
+    c2 = P[2] - X1[2]
+    u[0] -= V1[0] + (w1 * c2 - w2 * c1)
+    u[1] -= V1[1] + (w2 * c0 - w0 * c2)
+    u[2] -= V1[2] + (w0 * c1 - w1 * c0)
 
 
 @njit(cache=True)

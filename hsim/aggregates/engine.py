@@ -96,13 +96,13 @@ from .contact import (
     STALLED,
     advance_to_contact,
     bounce_kernel,
-    contact_velocity,
+    contact_velocity_in,
 )
 from .grid import G_LEVELS, G_ON, G_RHO, G_SKIN, cell_gap, file_body, layout, min_edge, rebin_all
 from .grid import remove as grid_remove
 from ..engine.cells import _span as gspan
 from ..engine.cells import _wrap_cell as gwrap
-from .rigid import merge_kernel
+from .rigid import MERGE_WORK, merge_in
 from .rotation import free_rotate, quat_to_matrix, rotational_energy
 
 # statuses of run()
@@ -627,7 +627,8 @@ def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
     theta = params[P_THETA]
     advance_body(i, t, X, Xu, V, q, L, I, tloc, box, dim, bc, theta)
     advance_body(j, t, X, Xu, V, q, L, I, tloc, box, dim, bc, theta)
-    buf = np.zeros(64)  # one block for the scratch below (an allocation costs a few short steps)
+    # one block for the scratch below and the merge's (an allocation costs a few short steps)
+    buf = np.zeros(64 + MERGE_WORK)
     Xj = buf[0:3]  # j's centre in i's image
     s = buf[3:6]  # lattice vector between the unwrapped centres and that image
     for k in range(dim):
@@ -661,7 +662,7 @@ def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
         n[a] = rvec[a] / dist
         P[a] = xa[a] + fa * rvec[a]
     u = buf[30:33]
-    contact_velocity(X[i], V[i], q[i], L[i], I[i], Xj, V[j], q[j], L[j], I[j], P, u)
+    contact_velocity_in(X[i], V[i], q[i], L[i], I[i], Xj, V[j], q[j], L[j], I[j], P, u, R)
     un = u[0] * n[0] + u[1] * n[1] + u[2] * n[2]
     counters[C_CONTACTS] += 1
     counters[C_EVENTS] += 1
@@ -713,9 +714,10 @@ def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
     In = buf[52:55]
     si = start[i]
     sj = start[j]
-    lost = merge_kernel(X[i], V[i], q[i], L[i], I[i], m[i], pool_off[si:si + ni], Xj, V[j],
-                        q[j], L[j], I[j], m[j], pool_off[sj:sj + nj], dim,
-                        Xn, Vn, qn, Ln, In, pool_off[top:top + nn])
+    lost = merge_in(X[i], V[i], q[i], L[i], I[i], m[i], pool_off[si:si + ni], Xj, V[j],
+                    q[j], L[j], I[j], m[j], pool_off[sj:sj + nj], dim,
+                    Xn, Vn, qn, Ln, In, pool_off[top:top + nn],
+                    buf[64:64 + MERGE_WORK].reshape((6, 3, 3)))
     for r in range(ni):
         pool_rad[top + r] = pool_rad[si + r]
         pool_sph[top + r] = pool_sph[si + r]

@@ -35,9 +35,10 @@ from numba import njit
 from hsim.errors import short_repr
 
 from . import rotation
-from .rotation import THETA_STEP, free_rotate, matrix_to_quat, principal_frame, quat_to_matrix
+from .rotation import (THETA_STEP, free_rotate, matrix_to_quat, principal_frame,
+                       principal_frame_in, quat_to_matrix)
 
-__all__ = ["RigidBody", "merge", "inertia_tensor", "merge_kernel"]
+__all__ = ["RigidBody", "merge", "inertia_tensor", "merge_kernel", "merge_in"]
 
 
 def _bad(field, value, expected):
@@ -89,7 +90,12 @@ def inertia_tensor(pos, radii, masses, kappa, com, out):
 @njit(cache=True)
 def world_inertia(q, I, out, inverse):
     """``R diag(I) Rᵀ`` (or ``R diag(1/I) Rᵀ`` if ``inverse``) into ``out`` (3×3)."""
-    R = np.empty((3, 3))
+    _world_inertia_in(q, I, out, inverse, np.empty((3, 3)))
+
+
+@njit(cache=True, _nrt=False)
+def _world_inertia_in(q, I, out, inverse, R):
+    """:func:`world_inertia` with ``R`` (3×3) as scratch."""
     quat_to_matrix(q, R)
     for a in range(3):
         for b in range(3):
@@ -102,36 +108,51 @@ def world_inertia(q, I, out, inverse):
 @njit(cache=True)
 def spin_of(q, L, I, out):
     """World spin ``ω = R I⁻¹ Rᵀ L`` into ``out`` (3)."""
-    Lb = np.empty(3)
-    rotation.rotate_inv(q, L, Lb)
-    for k in range(3):
-        Lb[k] /= I[k]
-    R = np.empty((3, 3))
+    out[0], out[1], out[2] = _spin3(q, L, I, np.empty((3, 3)))
+
+
+@njit(cache=True, _nrt=False)
+def _spin3(q, L, I, R):
+    """:func:`spin_of` as three scalars, ``R`` (3×3) scratch: the same operations."""
+    l0, l1, l2 = rotation.rotate_inv3(q, L[0], L[1], L[2])
+    l0 /= I[0]
+    l1 /= I[1]
+    l2 /= I[2]
     quat_to_matrix(q, R)
-    for a in range(3):
-        out[a] = R[a, 0] * Lb[0] + R[a, 1] * Lb[1] + R[a, 2] * Lb[2]
+    return (R[0, 0] * l0 + R[0, 1] * l1 + R[0, 2] * l2,
+            R[1, 0] * l0 + R[1, 1] * l1 + R[1, 2] * l2,
+            R[2, 0] * l0 + R[2, 1] * l1 + R[2, 2] * l2)
 
 
-@njit(cache=True)
-def _parallel_axis(Iw, d, m):
+@njit(cache=True, _nrt=False)
+def _parallel_axis(Iw, d0, d1, d2, m):
     """``Iw += m (|d|² 𝟙 − d dᵀ)``."""
-    dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+    dd = d0 * d0 + d1 * d1 + d2 * d2
     for a in range(3):
+        da = d0 if a == 0 else (d1 if a == 1 else d2)
         for b in range(3):
-            Iw[a, b] += m * ((dd if a == b else 0.0) - d[a] * d[b])
+            db = d0 if b == 0 else (d1 if b == 1 else d2)
+            Iw[a, b] += m * ((dd if a == b else 0.0) - da * db)
 
 
-@njit(cache=True)
-def _to_new_frame(src, R, D, P, dim, off, base):
+@njit(cache=True, _nrt=False)
+def _to_new_frame(src, R, D0, D1, D2, P, dim, off, base):
     """``off[base + i] = Pᵀ (D + R src_i)``: old body-frame offsets into the new body frame."""
-    w = np.empty(3)
     for i in range(src.shape[0]):
-        for a in range(3):
-            w[a] = D[a] + R[a, 0] * src[i, 0] + R[a, 1] * src[i, 1] + R[a, 2] * src[i, 2]
+        s0 = src[i, 0]
+        s1 = src[i, 1]
+        s2 = src[i, 2]
+        w0 = D0 + R[0, 0] * s0 + R[0, 1] * s1 + R[0, 2] * s2
+        w1 = D1 + R[1, 0] * s0 + R[1, 1] * s1 + R[1, 2] * s2
+        w2 = D2 + R[2, 0] * s0 + R[2, 1] * s1 + R[2, 2] * s2
         if dim == 2:
-            w[2] = 0.0
+            w2 = 0.0
         for a in range(3):
-            off[base + i, a] = P[0, a] * w[0] + P[1, a] * w[1] + P[2, a] * w[2]
+            off[base + i, a] = P[0, a] * w0 + P[1, a] * w1 + P[2, a] * w2
+
+
+MERGE_WORK = 54
+"""Length of the scratch of :func:`merge_in` (six 3×3 matrices)."""
 
 
 @njit(cache=True)
@@ -139,61 +160,73 @@ def merge_kernel(XA, VA, qA, LA, IA, mA, offA, XB, VB, qB, LB, IB, mB, offB, dim
                  X, V, q, L, I, off):
     """Stick bodies A and B into one (module docstring): writes ``X, V, q, L, I`` and the new
     body-frame offsets ``off`` (rows of A, then of B). Returns the kinetic energy lost."""
+    return merge_in(XA, VA, qA, LA, IA, mA, offA, XB, VB, qB, LB, IB, mB, offB, dim,
+                    X, V, q, L, I, off, np.empty((6, 3, 3)))
+
+
+@njit(cache=True, _nrt=False)
+def merge_in(XA, VA, qA, LA, IA, mA, offA, XB, VB, qB, LB, IB, mB, offB, dim,
+             X, V, q, L, I, off, work):
+    """:func:`merge_kernel` in caller-given scratch ``work`` (6 × 3 × 3, or any array with six
+    3×3 leading blocks), allocating nothing (an event loop merges without the allocator): the
+    same operations, so the same bits."""
     M = mA + mB
     wA = mA / M
     wB = mB / M
     for k in range(3):
         X[k] = wA * XA[k] + wB * XB[k]
         V[k] = wA * VA[k] + wB * VB[k]
-    dA = np.empty(3)
-    dB = np.empty(3)
-    uA = np.empty(3)
-    uB = np.empty(3)
-    for k in range(3):
-        dA[k] = XA[k] - X[k]
-        dB[k] = XB[k] - X[k]
-        uA[k] = VA[k] - V[k]
-        uB[k] = VB[k] - V[k]
-    for k in range(3):
-        a = (k + 1) % 3
-        b = (k + 2) % 3
-        L[k] = (LA[k] + LB[k] + mA * (dA[a] * uA[b] - dA[b] * uA[a])
-                + mB * (dB[a] * uB[b] - dB[b] * uB[a]))
-    T = np.empty((3, 3))
-    Iw = np.empty((3, 3))
-    world_inertia(qA, IA, Iw, False)
-    world_inertia(qB, IB, T, False)
+    dA0 = XA[0] - X[0]
+    dA1 = XA[1] - X[1]
+    dA2 = XA[2] - X[2]
+    dB0 = XB[0] - X[0]
+    dB1 = XB[1] - X[1]
+    dB2 = XB[2] - X[2]
+    uA0 = VA[0] - V[0]
+    uA1 = VA[1] - V[1]
+    uA2 = VA[2] - V[2]
+    uB0 = VB[0] - V[0]
+    uB1 = VB[1] - V[1]
+    uB2 = VB[2] - V[2]
+    L[0] = LA[0] + LB[0] + mA * (dA1 * uA2 - dA2 * uA1) + mB * (dB1 * uB2 - dB2 * uB1)
+    L[1] = LA[1] + LB[1] + mA * (dA2 * uA0 - dA0 * uA2) + mB * (dB2 * uB0 - dB0 * uB2)
+    L[2] = LA[2] + LB[2] + mA * (dA0 * uA1 - dA1 * uA0) + mB * (dB0 * uB1 - dB1 * uB0)
+    Iw = work[0]
+    T = work[1]
+    P = work[2]
+    RA = work[3]
+    RB = work[4]
+    S = work[5]
+    _world_inertia_in(qA, IA, Iw, False, S)
+    _world_inertia_in(qB, IB, T, False, S)
     for a in range(3):
         for b in range(3):
             Iw[a, b] += T[a, b]
-    _parallel_axis(Iw, dA, mA)
-    _parallel_axis(Iw, dB, mB)
+    _parallel_axis(Iw, dA0, dA1, dA2, mA)
+    _parallel_axis(Iw, dB0, dB1, dB2, mB)
     for a in range(3):  # exact symmetry
         for b in range(a + 1, 3):
             s = 0.5 * (Iw[a, b] + Iw[b, a])
             Iw[a, b] = s
             Iw[b, a] = s
-    P = np.empty((3, 3))
-    principal_frame(Iw, dim, I, P)
+    principal_frame_in(Iw, dim, I, P, S)
     matrix_to_quat(P, q)
     quat_to_matrix(q, P)  # use the rotation q actually represents
-    RA = np.empty((3, 3))
-    RB = np.empty((3, 3))
     quat_to_matrix(qA, RA)
     quat_to_matrix(qB, RB)
-    _to_new_frame(offA, RA, dA, P, dim, off, 0)
-    _to_new_frame(offB, RB, dB, P, dim, off, offA.shape[0])
-    wA_ = np.empty(3)
-    wB_ = np.empty(3)
-    w_ = np.empty(3)
-    spin_of(qA, LA, IA, wA_)
-    spin_of(qB, LB, IB, wB_)
-    spin_of(q, L, I, w_)
+    _to_new_frame(offA, RA, dA0, dA1, dA2, P, dim, off, 0)
+    _to_new_frame(offB, RB, dB0, dB1, dB2, P, dim, off, offA.shape[0])
+    a0, a1, a2 = _spin3(qA, LA, IA, S)
+    b0, b1, b2 = _spin3(qB, LB, IB, S)
+    n0, n1, n2 = _spin3(q, L, I, S)
     ke0 = 0.0
     ke1 = 0.0
     for k in range(3):
-        ke0 += 0.5 * (mA * VA[k] * VA[k] + mB * VB[k] * VB[k] + LA[k] * wA_[k] + LB[k] * wB_[k])
-        ke1 += 0.5 * (M * V[k] * V[k] + L[k] * w_[k])
+        wa = a0 if k == 0 else (a1 if k == 1 else a2)
+        wb = b0 if k == 0 else (b1 if k == 1 else b2)
+        wn = n0 if k == 0 else (n1 if k == 1 else n2)
+        ke0 += 0.5 * (mA * VA[k] * VA[k] + mB * VB[k] * VB[k] + LA[k] * wa + LB[k] * wb)
+        ke1 += 0.5 * (M * V[k] * V[k] + L[k] * wn)
     return ke0 - ke1
 
 

@@ -160,8 +160,16 @@ def sym_eigen3(A, evals, evecs):
     columns of ``V`` being the eigenvectors. Converges to round-off; exact zeros off the
     diagonal are never rotated, so a planar body keeps ``ẑ`` as an exact principal axis.
     """
-    a = A.copy()
-    V = np.eye(3)
+    _sym_eigen3_in(A.copy(), evals, evecs, np.empty((3, 3)))
+
+
+@njit(cache=True, _nrt=False)
+def _sym_eigen3_in(a, evals, evecs, V):
+    """:func:`sym_eigen3` of ``a`` in place (``a`` is overwritten), ``V`` (3×3) scratch: the
+    same operations, allocating nothing."""
+    for r in range(3):
+        for k in range(3):
+            V[r, k] = 1.0 if r == k else 0.0
     for sweep in range(50):
         off = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
         scale = a[0, 0] * a[0, 0] + a[1, 1] * a[1, 1] + a[2, 2] * a[2, 2]
@@ -227,6 +235,22 @@ def principal_frame(A, dim, evals, evecs):
     if dim == 3:
         sym_eigen3(A, evals, evecs)
         return
+    _planar_frame(A, evals, evecs)
+
+
+@njit(cache=True, _nrt=False)
+def principal_frame_in(A, dim, evals, evecs, V):
+    """:func:`principal_frame` allocating nothing: ``A`` is overwritten (3D), ``V`` (3×3) is
+    scratch. The same operations, so the same bits."""
+    if dim == 3:
+        _sym_eigen3_in(A, evals, evecs, V)
+        return
+    _planar_frame(A, evals, evecs)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _planar_frame(A, evals, evecs):
+    """The 2D branch of :func:`principal_frame`."""
     phi = 0.5 * math.atan2(2.0 * A[0, 1], A[0, 0] - A[1, 1])
     c = math.cos(phi)
     s = math.sin(phi)
@@ -283,10 +307,29 @@ def _half_cs(angle):
     return math.cos(h), math.sin(h)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def _body_turn(q0, q1, q2, q3, l0, l1, l2, axis, angle):
-    """``q ← q ⊗ (cos(α/2), sin(α/2) e_axis)`` and ``L_b ← Rot(e_axis, −α) L_b`` (scalars)."""
-    c, s = _half_cs(angle)
+    """``q ← q ⊗ (cos(α/2), sin(α/2) e_axis)`` and ``L_b ← Rot(e_axis, −α) L_b`` (scalars).
+
+    Below ``|α/2| = 2^-27`` (:func:`_half_cs`: ``c = 1``, ``s = α/2``) the products with ``c``
+    and ``cos α = c² − s²`` are left out: ``s² < 2^-54`` makes ``1 − s²`` round to 1 and
+    ``2 s c = 2 s`` exactly, so ``x c = x`` and ``x cos α = x`` bit for bit and the short form
+    gives the same bits (the turns of a near-symmetric top's ``H_R``, and of its ``H_S`` body
+    turn when ``L`` is nearly normal to the body axis, as a dimer's orbital ``L`` is)."""
+    h = 0.5 * angle
+    if abs(h) < 7.450580596923828e-09:
+        s = h
+        sa = 2.0 * s
+        if axis == 0:
+            return (q0 - q1 * s, q1 + q0 * s, q2 + q3 * s, q3 - q2 * s,
+                    l0, l1 + sa * l2, -sa * l1 + l2)
+        if axis == 1:
+            return (q0 - q2 * s, q1 - q3 * s, q2 + q0 * s, q3 + q1 * s,
+                    -sa * l2 + l0, l1, l2 + sa * l0)
+        return (q0 - q3 * s, q1 + q2 * s, q2 - q1 * s, q3 + q0 * s,
+                l0 + sa * l1, -sa * l0 + l1, l2)
+    c = math.cos(h)
+    s = math.sin(h)
     ca = c * c - s * s  # cos α
     sa = 2.0 * s * c  # sin α
     if axis == 0:
@@ -316,6 +359,32 @@ def _world_turn_cs(q0, q1, q2, q3, u0, u1, u2, c, s):
             c * q1 + a1 * q0 + a2 * q3 - a3 * q2,
             c * q2 - a1 * q3 + a2 * q0 + a3 * q1,
             c * q3 + a1 * q2 - a2 * q1 + a3 * q0)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _steps(q0, q1, q2, q3, l0, l1, l2, u0, u1, u2, a, b, c, h, nsteps, cs, k, m):
+    """The ``nsteps`` steps of :func:`free_rotate` (3D) from ``q`` and ``L_b``, with the body
+    axes ``k`` and ``m`` of the splitting and the stage turns about ``L`` ``cs``; returns ``q``."""
+    nw = STRANG_WEIGHTS.shape[0]
+    for step in range(nsteps):
+        if c == 0.0:
+            q0, q1, q2, q3 = _world_turn(q0, q1, q2, q3, u0, u1, u2, a * h)
+            lk = l0 if k == 0 else (l1 if k == 1 else l2)
+            q0, q1, q2, q3, l0, l1, l2 = _body_turn(q0, q1, q2, q3, l0, l1, l2, k, b * lk * h)
+            continue
+        pend = 0.5 * STRANG_WEIGHTS[0] * h  # pending H_R time, merged across stages
+        for s in range(nw):
+            w = STRANG_WEIGHTS[s] * h
+            lm = l0 if m == 0 else (l1 if m == 1 else l2)
+            q0, q1, q2, q3, l0, l1, l2 = _body_turn(q0, q1, q2, q3, l0, l1, l2, m, c * lm * pend)
+            cw, sw = cs[s if s < 8 else nw - 1 - s]
+            q0, q1, q2, q3 = _world_turn_cs(q0, q1, q2, q3, u0, u1, u2, cw, sw)
+            lk = l0 if k == 0 else (l1 if k == 1 else l2)
+            q0, q1, q2, q3, l0, l1, l2 = _body_turn(q0, q1, q2, q3, l0, l1, l2, k, b * lk * w)
+            pend = 0.5 * w + (0.5 * STRANG_WEIGHTS[s + 1] * h if s + 1 < nw else 0.0)
+        lm = l0 if m == 0 else (l1 if m == 1 else l2)
+        q0, q1, q2, q3, l0, l1, l2 = _body_turn(q0, q1, q2, q3, l0, l1, l2, m, c * lm * pend)
+    return q0, q1, q2, q3
 
 
 @njit(cache=True, _nrt=False)
@@ -349,31 +418,24 @@ def free_rotate(q, L, I, dt, theta, dim):
             wmax = math.sqrt((l0 * l0 / I[0] + l1 * l1 / I[1] + l2 * l2 / I[2]) / I[0])
             nsteps = max(1, int(math.ceil(wmax * abs(dt) / theta)))
         h = dt / nsteps
-        nw = STRANG_WEIGHTS.shape[0]
         # the world turns of the stages, the same in every step; the weights are a palindrome
+        # (a symmetric top, c = 0, takes one exact step without them)
         W = STRANG_WEIGHTS
-        cs = (_half_cs(a * (W[0] * h)), _half_cs(a * (W[1] * h)), _half_cs(a * (W[2] * h)),
-              _half_cs(a * (W[3] * h)), _half_cs(a * (W[4] * h)), _half_cs(a * (W[5] * h)),
-              _half_cs(a * (W[6] * h)), _half_cs(a * (W[7] * h)))
-        for step in range(nsteps):
-            if c == 0.0:
-                q0, q1, q2, q3 = _world_turn(q0, q1, q2, q3, u0, u1, u2, a * h)
-                lk = l0 if k == 0 else (l1 if k == 1 else l2)
-                q0, q1, q2, q3, l0, l1, l2 = _body_turn(q0, q1, q2, q3, l0, l1, l2, k, b * lk * h)
-                continue
-            pend = 0.5 * STRANG_WEIGHTS[0] * h  # pending H_R time, merged across stages
-            for s in range(nw):
-                w = STRANG_WEIGHTS[s] * h
-                lm = l0 if m == 0 else (l1 if m == 1 else l2)
-                q0, q1, q2, q3, l0, l1, l2 = _body_turn(q0, q1, q2, q3, l0, l1, l2, m,
-                                                        c * lm * pend)
-                cw, sw = cs[s if s < 8 else nw - 1 - s]
-                q0, q1, q2, q3 = _world_turn_cs(q0, q1, q2, q3, u0, u1, u2, cw, sw)
-                lk = l0 if k == 0 else (l1 if k == 1 else l2)
-                q0, q1, q2, q3, l0, l1, l2 = _body_turn(q0, q1, q2, q3, l0, l1, l2, k, b * lk * w)
-                pend = 0.5 * w + (0.5 * STRANG_WEIGHTS[s + 1] * h if s + 1 < nw else 0.0)
-            lm = l0 if m == 0 else (l1 if m == 1 else l2)
-            q0, q1, q2, q3, l0, l1, l2 = _body_turn(q0, q1, q2, q3, l0, l1, l2, m, c * lm * pend)
+        if c == 0.0:
+            cs = ((1.0, 0.0), (1.0, 0.0), (1.0, 0.0), (1.0, 0.0), (1.0, 0.0), (1.0, 0.0),
+                  (1.0, 0.0), (1.0, 0.0))
+        else:
+            cs = (_half_cs(a * (W[0] * h)), _half_cs(a * (W[1] * h)), _half_cs(a * (W[2] * h)),
+                  _half_cs(a * (W[3] * h)), _half_cs(a * (W[4] * h)), _half_cs(a * (W[5] * h)),
+                  _half_cs(a * (W[6] * h)), _half_cs(a * (W[7] * h)))
+        # split_axes gives j = 1 and (k, m) = (0, 2) or (2, 0): one copy of the steps each,
+        # with the axes constant
+        if k == 0:
+            q0, q1, q2, q3 = _steps(q0, q1, q2, q3, l0, l1, l2, u0, u1, u2, a, b, c, h, nsteps,
+                                    cs, 0, 2)
+        else:
+            q0, q1, q2, q3 = _steps(q0, q1, q2, q3, l0, l1, l2, u0, u1, u2, a, b, c, h, nsteps,
+                                    cs, 2, 0)
     nrm = 1.0 / math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
     q[0] = q0 * nrm
     q[1] = q1 * nrm
