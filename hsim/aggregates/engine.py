@@ -225,13 +225,13 @@ def _pair(i, j, now, xi0, xi1, xi2, X, V, rho, tloc, cnt, box, dim, bc, best, co
 
 
 @njit(cache=True, inline="always")
-def _argsort(a, n):
+def _argsort(a, n, r):
     """``np.argsort(a[:n])``, the same order: numba's quicksort sorts fewer than 16 entries by
-    a stable insertion sort with NaNs last, which this is, without the partition stack it
-    allocates first (most of its time for the few candidates of a prediction)."""
+    a stable insertion sort with NaNs last, which this is, in ``r`` (``n`` entries, returned),
+    without the partition stack it allocates first (most of its time for the few candidates
+    of a prediction)."""
     if n > 15:
         return np.argsort(a[:n])
-    r = np.empty(n, dtype=np.int64)
     for k in range(n):
         r[k] = k
     for k in range(1, n):
@@ -266,13 +266,23 @@ def _narrow(i, now, nc, best, code, bma, bmb, X, Xu, V, q, L, I, tloc, start, cn
     if nc > 0:
         if advance:
             advance_body(i, now, X, Xu, V, q, L, I, tloc, box, dim, bc, theta)
-        order = _argsort(cand_tb, nc)
+        # the candidates' rows past nc are free: the order and the search's scratch go
+        # there when they fit (an allocation costs as much as a short search step), else
+        # into one new block
+        nb = cand_j.shape[0]
+        if 2 * nc <= nb:
+            order = _argsort(cand_tb, nc, cand_j[nc:2 * nc])
+        else:
+            order = _argsort(cand_tb, nc, np.empty(nc, dtype=np.int64))
         nj = 1
         for o in range(nc):
             nj = max(nj, cnt[cand_j[o]])
-        # one block for the scratch (each allocation costs as much as a short search step)
         ni4 = 4 * cnt[i]
-        buf = np.empty(7 + ni4 + 4 * nj + 28 + 9)
+        need = 7 + ni4 + 4 * nj + 28 + 9
+        if nb - nc >= need:
+            buf = cand_tb[nc:nc + need]
+        else:
+            buf = np.empty(need)
         Xj = buf[0:3]
         qj = buf[3:7]
         w1s = buf[7:7 + ni4].reshape((cnt[i], 4))
