@@ -59,12 +59,12 @@ from numba import njit
 
 from hsim.predict import contact_dt
 
-from .rigid import _bad, _spin3, spin_of, world_inertia
+from .rigid import _bad, _spin3, _world_inertia_in
 from .rotation import free_rotate, izz, quat_to_matrix, rotate_inv3, rotational_energy
 
 __all__ = ["Contact", "first_contact", "bounce", "contact_geometry", "first_contact_kernel",
-           "advance_to_contact", "bounce_kernel", "contact_velocity", "contact_velocity_in",
-           "min_gap"]
+           "advance_to_contact", "bounce_kernel", "bounce_in", "contact_velocity",
+           "contact_velocity_in", "min_gap"]
 
 FOUND, NONE, STALLED = 0, 1, 2
 """Status codes of :func:`first_contact_kernel`."""
@@ -323,7 +323,7 @@ def advance_to_contact(X1, V1, q1, L1, I1, off1, rad1, X2, V2, q2, L2, I2, off2,
     return STALLED, t, -1, -1, it
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _cross(a, b, out):
     """``out = a × b`` (3-vectors)."""
     out[0] = a[1] * b[2] - a[2] * b[1]
@@ -331,10 +331,13 @@ def _cross(a, b, out):
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
-@njit(cache=True)
-def _add_cross_term(K, c, Ji):
-    """``K −= [c]× Ji [c]×`` (the rotational part of the collision matrix)."""
-    C = np.zeros((3, 3))
+@njit(cache=True, _nrt=False)
+def _add_cross_term(K, c, Ji, C):
+    """``K −= [c]× Ji [c]×`` (the rotational part of the collision matrix); ``C`` (3×3)
+    scratch."""
+    for a in range(3):
+        for b in range(3):
+            C[a, b] = 0.0
     C[0, 1] = -c[2]
     C[0, 2] = c[1]
     C[1, 0] = c[2]
@@ -350,7 +353,7 @@ def _add_cross_term(K, c, Ji):
             K[a, b] -= s
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _kinetic(m1, V1, L1, w1, m2, V2, L2, w2):
     s = 0.0
     for a in range(3):
@@ -386,6 +389,10 @@ def contact_velocity_in(X1, V1, q1, L1, I1, X2, V2, q2, L2, I2, P, u, R):
     u[2] -= V1[2] + (w0 * c1 - w1 * c0)
 
 
+BOUNCE_WORK = 72
+"""Length of the scratch of :func:`bounce_in` (nine 3-vectors, five 3×3 matrices)."""
+
+
 @njit(cache=True)
 def bounce_kernel(X1, V1, q1, L1, I1, m1, X2, V2, q2, L2, I2, m2, P, n, e, rough, e_t, dim):
     """Apply the impulse law of the module docstring (smooth, or ``rough`` with ``e_t``) in
@@ -393,35 +400,56 @@ def bounce_kernel(X1, V1, q1, L1, I1, m1, X2, V2, q2, L2, I2, m2, P, n, e, rough
 
     Returns ``(dissipated kinetic energy, u_n before)``; nothing happens if ``u·n ≥ 0``.
     """
-    w1 = np.empty(3)
-    w2 = np.empty(3)
-    spin_of(q1, L1, I1, w1)
-    spin_of(q2, L2, I2, w2)
-    c1 = np.empty(3)
-    c2 = np.empty(3)
+    return bounce_in(X1, V1, q1, L1, I1, m1, X2, V2, q2, L2, I2, m2, P, n, e, rough, e_t, dim,
+                     np.empty(BOUNCE_WORK))
+
+
+@njit(cache=True, _nrt=False)
+def _spin_into(q, L, I, R, out):
+    out[0], out[1], out[2] = _spin3(q, L, I, R)
+
+
+@njit(cache=True, _nrt=False)
+def bounce_in(X1, V1, q1, L1, I1, m1, X2, V2, q2, L2, I2, m2, P, n, e, rough, e_t, dim, work):
+    """:func:`bounce_kernel` in caller-given scratch ``work`` (``≥`` :data:`BOUNCE_WORK`
+    entries), allocating nothing: the same operations, so the same bits."""
+    w1 = work[0:3]
+    w2 = work[3:6]
+    c1 = work[6:9]
+    c2 = work[9:12]
+    t1 = work[12:15]
+    t2 = work[15:18]
+    u = work[18:21]
+    du = work[21:24]
+    J = work[24:27]
+    Ji = work[27:36].reshape((3, 3))
+    K = work[36:45].reshape((3, 3))
+    C = work[45:54].reshape((3, 3))
+    cof = work[54:63].reshape((3, 3))
+    R = work[63:72].reshape((3, 3))
+    _spin_into(q1, L1, I1, R, w1)
+    _spin_into(q2, L2, I2, R, w2)
     for a in range(3):
         c1[a] = P[a] - X1[a]
         c2[a] = P[a] - X2[a]
-    t1 = np.empty(3)
-    t2 = np.empty(3)
-    u = np.empty(3)
-    contact_velocity(X1, V1, q1, L1, I1, X2, V2, q2, L2, I2, P, u)
+    contact_velocity_in(X1, V1, q1, L1, I1, X2, V2, q2, L2, I2, P, u, R)
     un = u[0] * n[0] + u[1] * n[1] + u[2] * n[2]
     if un >= 0.0:
         return 0.0, un
-    Ji = np.empty((3, 3))
-    K = np.zeros((3, 3))
+    for a in range(3):
+        for b in range(3):
+            K[a, b] = 0.0
     inv = 1.0 / m1 + 1.0 / m2
     for a in range(3):
         K[a, a] = inv
-    world_inertia(q1, I1, Ji, True)
-    _add_cross_term(K, c1, Ji)
-    world_inertia(q2, I2, Ji, True)
-    _add_cross_term(K, c2, Ji)
-    du = np.empty(3)
+    _world_inertia_in(q1, I1, Ji, True, R)
+    _add_cross_term(K, c1, Ji, C)
+    _world_inertia_in(q2, I2, Ji, True, R)
+    _add_cross_term(K, c2, Ji, C)
     for a in range(3):
         du[a] = -(1.0 + e) * un * n[a] - (1.0 - e_t) * (u[a] - un * n[a])
-    J = np.zeros(3)
+    for a in range(3):
+        J[a] = 0.0
     if not rough:
         nKn = 0.0
         for a in range(3):
@@ -434,7 +462,6 @@ def bounce_kernel(X1, V1, q1, L1, I1, m1, X2, V2, q2, L2, I2, m2, P, n, e, rough
         J[0] = (K[1, 1] * du[0] - K[0, 1] * du[1]) / det
         J[1] = (-K[1, 0] * du[0] + K[0, 0] * du[1]) / det
     else:  # Cramer's rule; K is symmetric positive definite
-        cof = np.empty((3, 3))
         for a in range(3):
             a1 = (a + 1) % 3
             a2 = (a + 2) % 3
@@ -458,8 +485,8 @@ def bounce_kernel(X1, V1, q1, L1, I1, m1, X2, V2, q2, L2, I2, m2, P, n, e, rough
         L1[1] = 0.0
         L2[0] = 0.0
         L2[1] = 0.0
-    spin_of(q1, L1, I1, w1)
-    spin_of(q2, L2, I2, w2)
+    _spin_into(q1, L1, I1, R, w1)
+    _spin_into(q2, L2, I2, R, w2)
     return ke0 - _kinetic(m1, V1, L1, w1, m2, V2, L2, w2), un
 
 

@@ -92,10 +92,11 @@ from hsim.engine import queue
 from hsim.predict import contact_dt
 
 from .contact import (
+    BOUNCE_WORK,
     FOUND,
     STALLED,
     advance_to_contact,
-    bounce_kernel,
+    bounce_in,
     contact_velocity_in,
 )
 from .grid import G_LEVELS, G_ON, G_RHO, G_SKIN, cell_gap, file_body, layout, min_edge, rebin_all
@@ -638,7 +639,7 @@ def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
     advance_body(i, t, X, Xu, V, q, L, I, tloc, box, dim, bc, theta)
     advance_body(j, t, X, Xu, V, q, L, I, tloc, box, dim, bc, theta)
     # one block for the scratch below and the merge's (an allocation costs a few short steps)
-    buf = np.zeros(64 + MERGE_WORK)
+    buf = np.zeros(64 + max(MERGE_WORK, BOUNCE_WORK))
     Xj = buf[0:3]  # j's centre in i's image
     s = buf[3:6]  # lattice vector between the unwrapped centres and that image
     for k in range(dim):
@@ -698,9 +699,9 @@ def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
         Vj0 = buf[33:36]
         for a in range(3):
             Vj0[a] = V[j, a]
-        lost, _ = bounce_kernel(X[i], V[i], q[i], L[i], I[i], m[i], Xj, V[j], q[j], L[j],
-                                  I[j], m[j], P, n, params[P_E], iparams[I_ROUGH] != 0,
-                                  params[P_ET], dim)
+        lost, _ = bounce_in(X[i], V[i], q[i], L[i], I[i], m[i], Xj, V[j], q[j], L[j], I[j],
+                            m[j], P, n, params[P_E], iparams[I_ROUGH] != 0, params[P_ET], dim,
+                            buf[64:64 + BOUNCE_WORK])
         accum[A_DISSIPATED] += lost
         J = buf[36:39]
         for a in range(3):
