@@ -25,7 +25,8 @@ slack (measured as the largest overlap in ``tests/test_aggregates.py``: ~1e-12 r
 that do not spin use the exact straight-line formula for every member pair.
 :func:`advance_to_contact` is the same search in caller-given scratch arrays (it allocates
 nothing, so it runs without reference counting; the engine's narrow phase reuses one set for
-all candidates of a prediction). The pair loop is
+all candidates of a prediction); :func:`bounce_in` and :func:`contact_velocity_in` are the
+bounce and the contact velocity in caller-given scratch likewise. The pair loop is
 ``O(n_1 n_2)`` per step, which suits aggregates of up to a few hundred members; larger ones
 would want a bounding-volume tree per body.
 

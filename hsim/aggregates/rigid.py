@@ -25,7 +25,9 @@ the kinetic energy lost is returned. In 2D a body is planar: coordinates are sto
 
 Kernel protocol (for an event engine): a body is the plain arrays ``X (3), V (3), q (4), L (3),
 I (3), m`` and its members ``offsets (n, 3), radii (n)``; :func:`merge_kernel` works on those
-alone, so a compiled loop can merge without Python.
+alone, so a compiled loop can merge without Python; :func:`merge_in` is the same merge in a
+block of scratch the caller gives (:data:`MERGE_WORK` entries), allocating nothing, with the
+same operations and so the same bits.
 """
 import math
 

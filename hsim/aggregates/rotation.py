@@ -30,7 +30,9 @@ is measured in ``tests/test_aggregates.py`` and reported in the docstring of :da
 A step of length ``h`` turns about ``L`` by the same angles ``a w_i h`` in every step, and the
 weights are a palindrome, so a call takes the 8 distinct half-angle sines once; a body turn
 below ``2^-27`` (the ``H_R`` turns of a top whose equal moments differ by round-off, as a merged
-dimer's do) uses ``(1, α/2)``, the correctly rounded values, without calling the library.
+dimer's do) uses ``(1, α/2)``, the correctly rounded values, without calling the library, and
+a body turn that small leaves out its products with 1 (``1 − s²`` rounds to 1 for
+``s² < 2^-54``), the same bits; a symmetric top (``c = 0``) skips the stage turns' sines.
 
 In 2D (``dim == 2``) a body is planar, ``L = L_z ẑ`` and ``ẑ`` is a principal axis: the rotation
 is the exact ``q ← (cos(φ/2), 0, 0, sin(φ/2)) ⊗ q`` with ``φ = L_z h/I_zz``.
