@@ -58,7 +58,7 @@ from hsim.errors import SceneError, SimulationError
 from hsim.leapfrog import build_kick
 
 from . import engine as E
-from .grid import G_ON, G_SKIN, MAX_LEVELS, NGF, NGI
+from .grid import G_ON, G_SKIN, MAX_LEVELS, NGF, NGI, crow_size
 from .outcomes import BodyOutcomes, check_outcome_scene, pad_particles
 from .rotation import THETA_STEP
 
@@ -134,6 +134,7 @@ class BodyArrays:
     clev: np.ndarray  # (N,) the level of each body's cell (-1 for none)
     gi: np.ndarray  # (grid.NGI,) int64 the switch, the levels, cells per axis, offsets, counts
     gf: np.ndarray  # (grid.NGF,) the skin, each level's origin and cell edges
+    crow: np.ndarray  # (grid.crow_size(n_cells),) int32 the cells' lists as rows, a buffer
     # -- the contact log: the first len(elog) contacts as rows (t, i, j)
     elog: np.ndarray  # (K, 3)
     elog_n: np.ndarray  # (1,) int64 contacts logged
@@ -152,6 +153,7 @@ class BodyArrays:
                     cprev=np.full(rows, -1, dtype=np.int64),
                     chead=np.full(max(n_cells, 1), -1, dtype=np.int64),
                     clev=np.full(rows, -1, dtype=np.int64), gi=gi, gf=np.zeros(NGF),
+                    crow=np.zeros(crow_size(max(n_cells, 1)), dtype=np.int32),
                     elog=np.zeros((log, 3)), elog_n=np.zeros(1, dtype=np.int64))
         X = np.zeros((n, 3))
         X[:, :dim] = position
@@ -194,7 +196,7 @@ class BodyArrays:
     def grid_args(self):
         """The arrays of the cell grid, in the order of the compiled kernels."""
         return (self.anc, self.cellof, self.cnext, self.cprev, self.chead, self.clev, self.gi,
-                self.gf)
+                self.gf, self.crow)
 
     def sync_args(self):
         """The arrays of :func:`.engine.sync_all` after ``t``."""
@@ -514,7 +516,7 @@ class BodyEngine(BodyOutcomes):
             for k in range(NGF):
                 a.gf[k] = acc.get(f"grid_gf_{k}", 0.0)  # older files: no radius bounds
             E.rebin_all(a.anc, a.rho, a.alive, self.dim, self.bc, a.gi, a.gf, a.chead, a.cnext,
-                        a.cprev, a.cellof, a.clev)
+                        a.cprev, a.cellof, a.clev, a.crow)
         else:
             E.sync_all(float(ck["time"]), *a.sync_args())
             self._predict_all(float(ck["time"]))

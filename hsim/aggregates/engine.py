@@ -98,9 +98,12 @@ from .contact import (
     bounce_kernel,
     contact_velocity,
 )
-from .grid import G_LEVELS, G_ON, G_RHO, G_SKIN, cell_gap, file_body, layout, min_edge, rebin_all
+from .grid import (G_LEVELS, G_ON, G_RHO, G_SKIN, ROW, SCRATCH, cell_gap, file_body, layout,
+                   min_edge, rebin_all)
 from .grid import remove as grid_remove
 from ..engine.cells import _span as gspan
+from ..engine.cells import _copy_block, _image_select
+from ..engine.prefetch import prefetch_row
 from ..engine.cells import _wrap_cell as gwrap
 from .rigid import merge_kernel
 from .rotation import free_rotate, quat_to_matrix, rotational_energy
@@ -392,11 +395,94 @@ def _level_span(x, k, lev, ri, h, gi, gf, bc):
     return min(max(lo, 0), nc - 1), min(max(hi, 0), nc - 1), False
 
 
+@njit(cache=True, inline="always")
+def _axis3(x, k, lev, lo, hi, whole, stride, gi, gf, bc):
+    """The first three cells ``lo, lo + 1, lo + 2`` of a span of at most three along axis ``k``
+    (:func:`_level_span`): the squared gaps (:func:`.grid.cell_gap`; ``inf`` past ``hi``) and
+    the cells' offsets (wrapped coordinate × ``stride``; ``lo``'s past ``hi``). Only axis 0
+    on an axis beyond the dimension (``lo = hi = 0``, whole)."""
+    nc = gi[4 + 5 * lev + k]
+    g0 = cell_gap(x, lo, k, lev, whole, gi, gf, bc)
+    o0 = gwrap(lo, nc, bc) * stride
+    g1 = np.inf
+    o1 = o0
+    g2 = np.inf
+    o2 = o0
+    if hi > lo:
+        g1 = cell_gap(x, lo + 1, k, lev, whole, gi, gf, bc)
+        o1 = gwrap(lo + 1, nc, bc) * stride
+    if hi > lo + 1:
+        g2 = cell_gap(x, lo + 2, k, lev, whole, gi, gf, bc)
+        o2 = gwrap(lo + 2, nc, bc) * stride
+    return g0 * g0, g1 * g1, g2 * g2, o0, o1, o2
+
+
+@njit(cache=True, inline="always")
+def _copy_row(crow, r, d):
+    """``crow[d : d + ROW] = crow[r + 1 : r + ROW + 1]``: a cell's entries whatever its count
+    (and the next row's count, which fits as ``crow`` ends in the buffer), as two vector copies
+    (:func:`hsim.engine.cells._copy_block`); copied entry by entry, each load waited for the
+    store before it."""
+    u = np.uint64(r + 1)
+    v = np.uint64(d)
+    _copy_block(crow, u, crow, v)
+    _copy_block(crow, u + np.uint64(8), crow, v + np.uint64(8))
+
+
+@njit(cache=True, inline="always")
+def _anchor_d2(anc, j, a0, a1, a2, box, dim, bc):
+    """Squared minimum-image distance of anchor ``j`` from ``(a0, a1, a2)`` (the sum of
+    :func:`hsim.boundary.min_image` squares, bit for bit, with selects for branches)."""
+    d = _image_select(anc[j, 0] - a0, box[0], bc)
+    d2 = d * d
+    if dim > 1:
+        d = _image_select(anc[j, 1] - a1, box[1], bc)
+        d2 += d * d
+    if dim > 2:
+        d = _image_select(anc[j, 2] - a2, box[2], bc)
+        d2 += d * d
+    return d2
+
+
+@njit(cache=True, _nrt=False, forceinline=True)
+def _gathered(i, m, buf, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V, rho, tloc, cnt, box,
+              dim, bc, best, code, bma, bmb, nc, cand_j, cand_tb, cand_d, ev_t, anc, crow, s):
+    """The ``m`` bodies gathered at ``crow[buf:]`` for :func:`predict_cells`: every ``j ≠ i``
+    whose anchor lies within ``ρ_i + ρ_j + 2s`` of ``i``'s (``ri = ρ_i + s``; within the
+    level's ``coarse`` bound too, which every such anchor is) is kept in order, in one pass
+    with no branch on the test, then goes to :func:`_pair`.
+    Returns the updated ``(best, code, bma, bmb, nc)``."""
+    for u in range(buf, buf + m):  # start every anchor loading: they lie all over memory
+        prefetch_row(anc, np.uint64(crow[u]))
+    near = buf  # first the level's bound, which needs no radius: most anchors fail it
+    for u in range(buf, buf + m):
+        j = crow[u]
+        d2 = _anchor_d2(anc, np.uint64(j), a0, a1, a2, box, dim, bc)
+        crow[near] = j
+        near += (d2 < coarse) & (j != i)
+    for u in range(buf, near):
+        prefetch_row(rho, np.uint64(crow[u]))
+    kept = buf
+    for u in range(buf, near):
+        j = crow[u]
+        uj = np.uint64(j)
+        d2 = _anchor_d2(anc, uj, a0, a1, a2, box, dim, bc)
+        lim = ri + rho[uj] + s
+        crow[kept] = j
+        kept += d2 < lim * lim
+    for u in range(buf, kept):
+        j = crow[u]
+        best, code, bma, bmb, nc = _pair(i, j, now, xi0, xi1, xi2, X, V, rho, tloc, cnt, box, dim,
+                                         bc, best, code, bma, bmb, nc, cand_j, cand_tb, cand_d,
+                                         ev_t[j])
+    return best, code, bma, bmb, nc
+
+
 @njit(cache=True, _nrt=False, forceinline=True)
 def predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
                   pool_off, pool_rad, ev_t, ev_code, ev_pver, ev_ma, ev_mb,
                   box, params, iparams, counters, cand_j, cand_tb, cand_d,
-                  anc, cellof, cnext, cprev, chead, clev, gi, gf):
+                  anc, cellof, cnext, cprev, chead, clev, gi, gf, crow):
     """:func:`predict` through the cell grid (:mod:`.grid`): ``i`` is re-anchored (and filed
     at its level) a skin ahead of where it is at ``now``, ``A_i = x_i + τ V_i`` with
     ``τ = s/|V_i|``, but left at its local time (the narrow phase advances the bodies it needs;
@@ -430,7 +516,7 @@ def predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ve
             xi1 = x
         else:
             xi2 = x
-    file_body(i, rho[i], anc[i], dim, bc, gi, gf, chead, cnext, cprev, cellof, clev)
+    file_body(i, rho[i], anc[i], dim, bc, gi, gf, chead, cnext, cprev, cellof, clev, crow)
     bma = -1
     bmb = -1
     nc = 0
@@ -439,6 +525,7 @@ def predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ve
     a0 = anc[i, 0]
     a1 = anc[i, 1]
     a2 = anc[i, 2]
+    buf = crow.shape[0] - SCRATCH
     for lev in range(top + 1):
         b = 4 + 5 * lev
         if gi[b + 4] == 0:
@@ -459,6 +546,49 @@ def predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ve
         if dim > 2:
             loz, hiz, wz = _level_span(a2, 2, lev, ri, h, gi, gf, bc)
         nx, ny, nz = gi[b], gi[b + 1], gi[b + 2]
+        ng = 0  # bodies gathered into the buffer at crow[buf:]
+        if hix - lox < 3 and hiy - loy < 3 and hiz - loz < 3:
+            # at most three cells per axis, as nearly always: 3^d cells in a fixed pattern,
+            # those past the span or too far merely not counted (no branch on either)
+            gx0, gx1, gx2, ox0, ox1, ox2 = _axis3(a0, 0, lev, lox, hix, wx, 1, gi, gf, bc)
+            gy0, gy1, gy2, oy0, oy1, oy2 = _axis3(a1, 1, lev, loy, hiy, wy, nx, gi, gf, bc)
+            gz0, gz1, gz2, oz0, oz1, oz2 = _axis3(a2, 2, lev, loz, hiz, wz, nx * ny, gi, gf,
+                                                  bc)
+            nzs = 3 if dim > 2 else 1
+            nys = 3 if dim > 1 else 1
+            for uz in range(nzs):
+                gzz = gz0 if uz == 0 else (gz1 if uz == 1 else gz2)
+                bz = gi[b + 3] + (oz0 if uz == 0 else (oz1 if uz == 1 else oz2))
+                for uy in range(nys):
+                    gyz = gzz + (gy0 if uy == 0 else (gy1 if uy == 1 else gy2))
+                    by = bz + (oy0 if uy == 0 else (oy1 if uy == 1 else oy2))
+                    for ux in range(3):
+                        near = gyz + (gx0 if ux == 0 else (gx1 if ux == 1 else gx2)) < far
+                        c = by + (ox0 if ux == 0 else (ox1 if ux == 1 else ox2))
+                        r = ROW * c
+                        k = crow[r]
+                        if k >= ROW and near:  # a fuller cell than its row: its list
+                            j = chead[c]
+                            while j >= 0:
+                                if ng == SCRATCH:
+                                    best, code, bma, bmb, nc = _gathered(
+                                        i, ng, buf, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse,
+                                        X, V, rho, tloc, cnt, box, dim, bc, best, code, bma,
+                                        bmb, nc, cand_j, cand_tb, cand_d, ev_t, anc, crow, s)
+                                    ng = 0
+                                crow[buf + ng] = j
+                                ng += 1
+                                j = cnext[j]
+                            continue
+                        if ng > SCRATCH - ROW:
+                            best, code, bma, bmb, nc = _gathered(
+                                i, ng, buf, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V,
+                                rho, tloc, cnt, box, dim, bc, best, code, bma, bmb, nc, cand_j,
+                                cand_tb, cand_d, ev_t, anc, crow, s)
+                            ng = 0
+                        _copy_row(crow, r, buf + ng)
+                        ng += k if near else 0
+            loz, hiz = 0, -1  # done: the general loop below has nothing to do
         for cz in range(loz, hiz + 1):
             gz = cell_gap(a2, cz, 2, lev, wz, gi, gf, bc) if dim > 2 else 0.0
             gz2 = gz * gz
@@ -475,24 +605,33 @@ def predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ve
                     gx = cell_gap(a0, cx, 0, lev, wx, gi, gf, bc)
                     if gyz + gx * gx >= far:
                         continue
-                    j = chead[by + gwrap(cx, nx, bc)]
-                    while j >= 0:
-                        if j != i:
-                            d = min_image(anc[j, 0] - a0, box[0], bc)
-                            d2 = d * d
-                            if dim > 1:
-                                d = min_image(anc[j, 1] - a1, box[1], bc)
-                                d2 += d * d
-                            if dim > 2:
-                                d = min_image(anc[j, 2] - a2, box[2], bc)
-                                d2 += d * d
-                            # the level's bound first: rho[j] is one more cache miss
-                            lim = ri + rho[j] + s if d2 < coarse else 0.0
-                            if d2 < lim * lim:
-                                best, code, bma, bmb, nc = _pair(
-                                    i, j, now, xi0, xi1, xi2, X, V, rho, tloc, cnt, box, dim, bc,
-                                    best, code, bma, bmb, nc, cand_j, cand_tb, cand_d, ev_t[j])
-                        j = cnext[j]
+                    c = by + gwrap(cx, nx, bc)
+                    r = ROW * c
+                    k = crow[r]
+                    if k < ROW:
+                        if ng > SCRATCH - ROW:
+                            best, code, bma, bmb, nc = _gathered(
+                                i, ng, buf, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V,
+                                rho, tloc, cnt, box, dim, bc, best, code, bma, bmb, nc, cand_j,
+                                cand_tb, cand_d, ev_t, anc, crow, s)
+                            ng = 0
+                        _copy_row(crow, r, buf + ng)
+                        ng += k
+                    else:  # a fuller cell than its row: its list
+                        j = chead[c]
+                        while j >= 0:
+                            if ng == SCRATCH:
+                                best, code, bma, bmb, nc = _gathered(
+                                    i, ng, buf, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X,
+                                    V, rho, tloc, cnt, box, dim, bc, best, code, bma, bmb, nc,
+                                    cand_j, cand_tb, cand_d, ev_t, anc, crow, s)
+                                ng = 0
+                            crow[buf + ng] = j
+                            ng += 1
+                            j = cnext[j]
+        best, code, bma, bmb, nc = _gathered(
+            i, ng, buf, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V, rho, tloc, cnt, box,
+            dim, bc, best, code, bma, bmb, nc, cand_j, cand_tb, cand_d, ev_t, anc, crow, s)
     status = REACHED
     if nc > 0:
         best, code, bma, bmb, status = narrow_phase(i, now, nc, best, code, bma, bmb, X, Xu, V,
@@ -507,13 +646,13 @@ def predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ve
 def predict_any(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
                 pool_off, pool_rad, ev_t, ev_code, ev_pver, ev_ma, ev_mb,
                 box, params, iparams, counters, cand_j, cand_tb, cand_d,
-                anc, cellof, cnext, cprev, chead, clev, gi, gf):
+                anc, cellof, cnext, cprev, chead, clev, gi, gf, crow):
     """:func:`predict_cells` when the grid is on (``gi[G_ON]``), else :func:`predict`."""
     if gi[G_ON] != 0:
         return predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
                              pool_off, pool_rad, ev_t, ev_code, ev_pver, ev_ma, ev_mb,
                              box, params, iparams, counters, cand_j, cand_tb, cand_d,
-                             anc, cellof, cnext, cprev, chead, clev, gi, gf)
+                             anc, cellof, cnext, cprev, chead, clev, gi, gf, crow)
     return predict(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
                    pool_off, pool_rad, ev_t, ev_code, ev_pver, ev_ma, ev_mb,
                    box, params, iparams, counters, cand_j, cand_tb, cand_d)
@@ -523,7 +662,7 @@ def predict_any(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
 def predict_all(now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
                 pool_off, pool_rad, ev_t, ev_code, ev_pver, ev_ma, ev_mb,
                 box, params, iparams, counters, cand_j, cand_tb, cand_d, heap, hkey, hpos,
-                anc, cellof, cnext, cprev, chead, clev, gi, gf):
+                anc, cellof, cnext, cprev, chead, clev, gi, gf, crow):
     """Predict every live body's event at ``now`` and heapify (dead bodies get ``inf``); with
     the grid on, the levels are laid out afresh (:func:`.grid.layout`, level 0 for the
     smallest body) and every body is filed at its centre now, then re-anchored a skin ahead by
@@ -540,7 +679,7 @@ def predict_all(now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
         for i in range(X.shape[0]):
             for k in range(dim):
                 anc[i, k] = X[i, k]
-        rebin_all(anc, rho, alive, dim, bc, gi, gf, chead, cnext, cprev, cellof, clev)
+        rebin_all(anc, rho, alive, dim, bc, gi, gf, chead, cnext, cprev, cellof, clev, crow)
     # a partner not yet predicted in the sweep has no event to leave a pair to: its old one
     # may be stale (an outcome or a kick just changed the bodies)
     for i in range(X.shape[0]):
@@ -553,7 +692,7 @@ def predict_all(now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
         if predict_any(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
                        pool_off, pool_rad, ev_t, ev_code, ev_pver, ev_ma, ev_mb,
                        box, params, iparams, counters, cand_j, cand_tb, cand_d,
-                       anc, cellof, cnext, cprev, chead, clev, gi, gf) != REACHED:
+                       anc, cellof, cnext, cprev, chead, clev, gi, gf, crow) != REACHED:
             status = NARROW_STALLED
     queue.build(heap, hkey, hpos, ev_t)
     return status
@@ -766,7 +905,7 @@ def run(X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
         pool_off, pool_rad, pool_sph, owner,
         ev_t, ev_code, ev_pver, ev_ma, ev_mb, heap, hkey, hpos,
         box, params, iparams, counters, accum, lcorr, report, cand_j, cand_tb, cand_d,
-        anc, cellof, cnext, cprev, chead, clev, gi, gf, elog, elog_n, t_end, budget):
+        anc, cellof, cnext, cprev, chead, clev, gi, gf, crow, elog, elog_n, t_end, budget):
     """Process events in time order while they come before ``t_end`` and fewer than ``budget``
     contacts have been resolved. Returns ``REACHED``, ``BUDGET``, ``OUTCOME`` (model
     ``MODEL_OUTCOME``: a contact for the outcome step, nothing applied, ``report`` says which),
@@ -814,7 +953,7 @@ def run(X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
                 if gone < 0:
                     other = j
                 elif gi[G_ON] != 0:
-                    grid_remove(gone, chead, cnext, cprev, cellof, clev, gi)
+                    grid_remove(gone, chead, cnext, cprev, cellof, clev, gi, crow)
         else:
             counters[C_REFRESHES] += 1
         for b in (again, other):
@@ -823,7 +962,7 @@ def run(X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
             st = predict_any(b, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
                              pool_off, pool_rad, ev_t, ev_code, ev_pver, ev_ma, ev_mb,
                              box, params, iparams, counters, cand_j, cand_tb, cand_d,
-                             anc, cellof, cnext, cprev, chead, clev, gi, gf)
+                             anc, cellof, cnext, cprev, chead, clev, gi, gf, crow)
             if st != REACHED:
                 report[0] = t
                 report[1] = b

@@ -27,8 +27,8 @@ BOUNCE = {"model": "aggregate_bounce", "e": 0.7, "e_t": 0.3}
 
 # what may differ between a run and its resumption: scratch, the order of the cells' lists (a
 # restored grid files its bodies in index order) and the log (it starts with the run)
-UNORDERED = ("cand_j", "cand_tb", "cand_d", "report", "chead", "cnext", "cprev", "elog",
-             "elog_n")
+UNORDERED = ("cand_j", "cand_tb", "cand_d", "report", "chead", "cnext", "cprev", "crow",
+             "elog", "elog_n")
 
 
 def _gas(dim, n, phi, collisions, broad_phase, seed=3, log=100_000, **options):
