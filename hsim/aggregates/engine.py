@@ -420,13 +420,10 @@ def _axis3(x, k, lev, lo, hi, whole, stride, gi, gf, bc):
 @njit(cache=True, inline="always")
 def _copy_row(crow, r, d):
     """``crow[d : d + ROW] = crow[r + 1 : r + ROW + 1]``: a cell's entries whatever its count
-    (and the next row's count, which fits as ``crow`` ends in the buffer), as two vector copies
-    (:func:`hsim.engine.cells._copy_block`); copied entry by entry, each load waited for the
-    store before it."""
-    u = np.uint64(r + 1)
-    v = np.uint64(d)
-    _copy_block(crow, u, crow, v)
-    _copy_block(crow, u + np.uint64(8), crow, v + np.uint64(8))
+    (and the next row's count, which fits as ``crow`` ends in the buffer), as one vector copy
+    (:func:`hsim.engine.cells._copy_block`, ``ROW = 8``); copied entry by entry, each load
+    waited for the store before it."""
+    _copy_block(crow, np.uint64(r + 1), crow, np.uint64(d))
 
 
 @njit(cache=True, inline="always")

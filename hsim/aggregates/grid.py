@@ -61,7 +61,7 @@ G_RHO = 1 + 6 * MAX_LEVELS  # gf[G_RHO + lev]: the level's bound M_lev of the bo
 NGF = G_RHO + MAX_LEVELS
 # a cell's box is widened by this fraction of its edge against the round-off of the filing
 GAP_SLACK = 2.0 ** -20
-ROW = 16  # int32 per cell in crow: the count, then up to ROW - 1 bodies (one cache line)
+ROW = 8  # int32 per cell in crow: the count, then up to ROW - 1 bodies (half a cache line)
 SCRATCH = 1024  # entries at the end of crow: the query's buffer of gathered bodies
 
 

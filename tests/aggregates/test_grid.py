@@ -295,3 +295,44 @@ def test_a_cells_gap_bounds_the_distance_to_what_it_holds():
                             g = grid.cell_gap(x, cu, k, lev, False, gi, gf, bc)
                             assert g <= abs(x - yi), (bc, lev, k, x, y, cu)
                             assert grid.cell_gap(x, cu, k, lev, True, gi, gf, bc) == 0.0
+
+
+def _assert_rows_are_the_lists(a):
+    """Every cell's row in ``crow`` (hsim/aggregates/grid.py) holds its count and, while that
+    fits the row, the cell's list in its order; returns the fullest cell's count."""
+    most = 0
+    for c in range(len(a.chead)):
+        members = []
+        j = a.chead[c]
+        while j >= 0:
+            members.append(int(j))
+            j = a.cnext[j]
+        r = grid.ROW * c
+        assert a.crow[r] == len(members), c
+        if len(members) < grid.ROW:
+            assert a.crow[r + 1:r + 1 + len(members)].tolist() == members, c
+        most = max(most, len(members))
+    return most
+
+
+def test_cells_fuller_than_their_rows_give_the_all_pairs_history():
+    """A skin wide enough that cells hold more bodies than their rows: those cells are walked
+    through their lists, and the contacts are all pairs' still; every row matches its list."""
+    dim, n, phi, coll, until = SCENES["3d_stick_grows"]
+    ref = _gas(dim, n, phi, coll, "all_pairs")
+    sim = _gas(dim, n, phi, coll, "cells", cell_skin=5.0)
+    assert _assert_rows_are_the_lists(sim.engine.a) >= grid.ROW  # some rows overflow
+    assert ref.run(until=until) == sim.run(until=until) == "completed"
+    _assert_same_history(ref, sim, t_tol=1e-9, x_tol=2e-8)
+    assert _assert_rows_are_the_lists(sim.engine.a) >= grid.ROW
+
+
+def test_rows_follow_the_lists_through_a_run():
+    """Filing and unfiling keep each row equal to its cell's list (the order the query visits
+    the bodies in), at the default skin."""
+    dim, n, phi, coll, until = SCENES["3d_stick_grows"]
+    sim = _gas(dim, n, phi, coll, "cells")
+    for t in (10.0, 20.0, until):
+        sim.run(until=t)
+        _assert_rows_are_the_lists(sim.engine.a)
+    assert sim.diagnostics()["merges"] > 0
