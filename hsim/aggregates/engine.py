@@ -467,6 +467,13 @@ def _gathered(i, m, buf, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V, rho, 
         lim = ri + rho[uj] + s
         crow[kept] = j
         kept += d2 < lim * lim
+    for u in range(buf, kept):  # and the records the pairs read
+        uj = np.uint64(crow[u])
+        prefetch_row(X, uj)
+        prefetch_row(V, uj)
+        prefetch_row(tloc, uj)
+        prefetch_row(cnt, uj)
+        prefetch_row(ev_t, uj)
     for u in range(buf, kept):
         j = crow[u]
         best, code, bma, bmb, nc = _pair(i, j, now, xi0, xi1, xi2, X, V, rho, tloc, cnt, box, dim,
@@ -553,6 +560,13 @@ def predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ve
                                                   bc)
             nzs = 3 if dim > 2 else 1
             nys = 3 if dim > 1 else 1
+            for uz in range(nzs):  # start every row loading: the copies below wait on them
+                bz = gi[b + 3] + (oz0 if uz == 0 else (oz1 if uz == 1 else oz2))
+                for uy in range(nys):
+                    by = bz + (oy0 if uy == 0 else (oy1 if uy == 1 else oy2))
+                    prefetch_row(crow, np.uint64(ROW * (by + ox0)))
+                    prefetch_row(crow, np.uint64(ROW * (by + ox1)))
+                    prefetch_row(crow, np.uint64(ROW * (by + ox2)))
             for uz in range(nzs):
                 gzz = gz0 if uz == 0 else (gz1 if uz == 1 else gz2)
                 bz = gi[b + 3] + (oz0 if uz == 0 else (oz1 if uz == 1 else oz2))
@@ -953,6 +967,15 @@ def run(X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
                     grid_remove(gone, chead, cnext, cprev, cellof, clev, gi, crow)
         else:
             counters[C_REFRESHES] += 1
+        for u in range(1, 3):  # the next event's body is one of these: start its records
+            if u < heap.shape[0]:
+                h = np.uint64(heap[u])
+                prefetch_row(X, h)
+                prefetch_row(V, h)
+                prefetch_row(anc, h)
+                prefetch_row(tloc, h)
+                prefetch_row(rho, h)
+                prefetch_row(ev_code, h)
         for b in (again, other):
             if b < 0:
                 continue
