@@ -34,8 +34,9 @@ branch on the count and tests the bodies gathered in one pass (:func:`.engine.pr
 and walks the list of a fuller cell. Following the lists instead (a chain of dependent loads,
 each cell ending in a mispredicted exit) took 1.6× as long per prediction (every body of the
 aggregation gas of 10^4 monomers predicted afresh). The last ``SCRATCH`` entries of ``crow``
-are the query's buffer. ``gi = [on, levels, ·, ·]`` then per level ``ℓ`` at ``4 + 5ℓ``: ``n_x, n_y, n_z`` (cells per axis, 1 on unused axes), the offset of its cells in
-``chead`` and its number of bodies; ``gf = [s]`` then per level at ``1 + 6ℓ``: origin and cell
+are the query's buffer. ``gi = [on, levels, ·, ·]`` then per level ``ℓ`` at ``4 + 5ℓ``:
+``n_x, n_y, n_z`` (cells per axis, 1 on unused axes), the offset of its cells in ``chead`` and
+its number of bodies; ``gf = [s]`` then per level at ``1 + 6ℓ``: origin and cell
 edges, then at ``G_RHO + ℓ`` the largest bounding radius ``M_ℓ`` filed at the level since it was
 laid out (an upper bound of the radii there: bodies leave and shrink without lowering it)
 (``on`` = 1 when the engine predicts through the grid).
