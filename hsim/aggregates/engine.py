@@ -47,10 +47,13 @@ the body is re-predicted.
 
 **Reference counts.** :func:`run` and the predictions allocate nothing and are compiled with
 ``_nrt=False``: numba would otherwise count references on every array each inlined call passes
-(dozens per pair looked at; most of a refresh's time). What allocates (:func:`_contact`,
-:func:`narrow_phase`: one block of scratch per call, the search itself
-:func:`.contact.advance_to_contact` allocates nothing) sets ``_nrt=True`` itself, as typed copies
-inherit the flags of their first caller (:mod:`hsim.engine.loop`).
+(dozens per pair looked at; most of a refresh's time). What may allocate sets ``_nrt=True``
+itself, as typed copies inherit the flags of their first caller (:mod:`hsim.engine.loop`):
+:func:`_contact` takes one block of scratch per call (the merge and the bounce work in it,
+:func:`.rigid.merge_in`, :func:`.contact.bounce_in`), and :func:`narrow_phase` puts the
+candidates' order and the search's scratch in the free rows of the candidate arrays past ``nc``,
+allocating only when they do not fit (the search itself, :func:`.contact.advance_to_contact`,
+allocates nothing).
 
 **Events**: at a contact of members ``a`` of body ``i`` and ``b`` of body ``j`` the normal is
 ``n = (x_b − x_a)/|x_b − x_a|``, the contact point ``P = x_a + r_a/(r_a + r_b) (x_b − x_a)`` and
