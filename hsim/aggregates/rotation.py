@@ -225,6 +225,37 @@ def _sym_eigen3_in(a, evals, evecs, V):
             evecs[k, 2] = -evecs[k, 2]
 
 
+EQUAL_MOMENTS = 64 * 2.0 ** -52
+"""Principal moments closer than this times the largest are one moment (:func:`equal_moments`)."""
+
+
+@njit(cache=True, _nrt=False)
+def equal_moments(I):
+    """Make ascending principal moments ``I`` that differ by at most ``EQUAL_MOMENTS · I_3``
+    equal (their mean), in place.
+
+    Jacobi's eigenvalues carry an absolute error of a few ``ε ‖A‖`` (Golub & Van Loan §8.5), so
+    a body with an axis of symmetry (a dimer of equal spheres, a straight chain) comes out with
+    two moments a few ulp apart. The torque-free motion of such a body is a symmetric top's,
+    which :func:`free_rotate` solves exactly in one step; left a few ulp apart, it takes the full
+    composition at every ``θ/ω`` of rotation for a correction of the size of round-off.
+    """
+    tol = EQUAL_MOMENTS * I[2]
+    if I[2] - I[0] <= tol:
+        m = (I[0] + I[1] + I[2]) / 3.0
+        I[0] = m
+        I[1] = m
+        I[2] = m
+    elif I[1] - I[0] <= tol:
+        m = 0.5 * (I[0] + I[1])
+        I[0] = m
+        I[1] = m
+    elif I[2] - I[1] <= tol:
+        m = 0.5 * (I[1] + I[2])
+        I[1] = m
+        I[2] = m
+
+
 @njit(cache=True)
 def principal_frame(A, dim, evals, evecs):
     """Principal moments and axes of a (world-frame) inertia tensor ``A``.
@@ -232,10 +263,12 @@ def principal_frame(A, dim, evals, evecs):
     3D: :func:`sym_eigen3`, moments ascending. 2D (planar body, ``A[0,2] = A[1,2] = 0``): the
     in-plane 2×2 block is diagonalised in closed form (``φ = ½ atan2(2A_xy, A_xx − A_yy)``) with
     its two moments ascending, and ``ẑ`` is kept exactly as body axis 3, so the orientation is an
-    exact rotation about ``ẑ``.
+    exact rotation about ``ẑ``. In 3D, moments the eigensolver cannot tell apart are made equal
+    (:func:`equal_moments`).
     """
     if dim == 3:
         sym_eigen3(A, evals, evecs)
+        equal_moments(evals)
         return
     _planar_frame(A, evals, evecs)
 
@@ -246,6 +279,7 @@ def principal_frame_in(A, dim, evals, evecs, V):
     scratch. The same operations, so the same bits."""
     if dim == 3:
         _sym_eigen3_in(A, evals, evecs, V)
+        equal_moments(evals)
         return
     _planar_frame(A, evals, evecs)
 
