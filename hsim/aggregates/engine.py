@@ -497,6 +497,27 @@ def _gathered(i, m, buf, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V, rho, 
 
 
 @njit(cache=True, _nrt=False, forceinline=True)
+def _gather_list(c, ng, buf, i, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V, rho, tloc,
+                 cnt, box, dim, bc, best, code, bma, bmb, nc, cand_j, cand_tb, cand_d, ev_t,
+                 anc, crow, s, chead, cnext):
+    """Gather the list of cell ``c`` (one fuller than its row) after the ``ng`` bodies at
+    ``crow[buf:]``, testing the buffer through :func:`_gathered` whenever it is full.
+    Returns the updated ``(best, code, bma, bmb, nc, ng)``."""
+    j = chead[c]
+    while j >= 0:
+        if ng == SCRATCH:
+            best, code, bma, bmb, nc = _gathered(
+                i, ng, buf, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V, rho, tloc, cnt,
+                box, dim, bc, best, code, bma, bmb, nc, cand_j, cand_tb, cand_d, ev_t, anc, crow,
+                s)
+            ng = 0
+        crow[buf + ng] = j
+        ng += 1
+        j = cnext[j]
+    return best, code, bma, bmb, nc, ng
+
+
+@njit(cache=True, _nrt=False, forceinline=True)
 def predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
                   pool_off, pool_rad, ev_t, ev_code, ev_pver, ev_ma, ev_mb,
                   box, params, iparams, counters, cand_j, cand_tb, cand_d,
@@ -593,17 +614,10 @@ def predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ve
                         r = ROW * c
                         k = crow[r]
                         if k >= ROW and near:  # a fuller cell than its row: its list
-                            j = chead[c]
-                            while j >= 0:
-                                if ng == SCRATCH:
-                                    best, code, bma, bmb, nc = _gathered(
-                                        i, ng, buf, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse,
-                                        X, V, rho, tloc, cnt, box, dim, bc, best, code, bma,
-                                        bmb, nc, cand_j, cand_tb, cand_d, ev_t, anc, crow, s)
-                                    ng = 0
-                                crow[buf + ng] = j
-                                ng += 1
-                                j = cnext[j]
+                            best, code, bma, bmb, nc, ng = _gather_list(
+                                c, ng, buf, i, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X,
+                                V, rho, tloc, cnt, box, dim, bc, best, code, bma, bmb, nc,
+                                cand_j, cand_tb, cand_d, ev_t, anc, crow, s, chead, cnext)
                             continue
                         if ng > SCRATCH - ROW:
                             best, code, bma, bmb, nc = _gathered(
@@ -643,17 +657,10 @@ def predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ve
                         _copy_row(crow, r, buf + ng)
                         ng += k
                     else:  # a fuller cell than its row: its list
-                        j = chead[c]
-                        while j >= 0:
-                            if ng == SCRATCH:
-                                best, code, bma, bmb, nc = _gathered(
-                                    i, ng, buf, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X,
-                                    V, rho, tloc, cnt, box, dim, bc, best, code, bma, bmb, nc,
-                                    cand_j, cand_tb, cand_d, ev_t, anc, crow, s)
-                                ng = 0
-                            crow[buf + ng] = j
-                            ng += 1
-                            j = cnext[j]
+                        best, code, bma, bmb, nc, ng = _gather_list(
+                            c, ng, buf, i, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V,
+                            rho, tloc, cnt, box, dim, bc, best, code, bma, bmb, nc, cand_j,
+                            cand_tb, cand_d, ev_t, anc, crow, s, chead, cnext)
         best, code, bma, bmb, nc = _gathered(
             i, ng, buf, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V, rho, tloc, cnt, box,
             dim, bc, best, code, bma, bmb, nc, cand_j, cand_tb, cand_d, ev_t, anc, crow, s)
