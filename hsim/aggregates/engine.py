@@ -90,7 +90,7 @@ import math
 import numpy as np
 from numba import njit
 
-from hsim.boundary import PERIODIC, min_image
+from hsim.boundary import PERIODIC
 from hsim.engine import queue
 from hsim.predict import contact_dt
 
@@ -497,6 +497,22 @@ def _gathered(i, m, buf, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V, rho, 
 
 
 @njit(cache=True, _nrt=False, forceinline=True)
+def _gather_row(r, k, ng, buf, i, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V, rho, tloc,
+                cnt, box, dim, bc, best, code, bma, bmb, nc, cand_j, cand_tb, cand_d, ev_t,
+                anc, crow, s):
+    """Copy the row at ``crow[r]`` after the ``ng`` bodies at ``crow[buf:]`` and keep its first
+    ``k`` entries, testing the buffer through :func:`_gathered` first when a row might not fit.
+    Returns the updated ``(best, code, bma, bmb, nc, ng)``."""
+    if ng > SCRATCH - ROW:
+        best, code, bma, bmb, nc = _gathered(
+            i, ng, buf, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V, rho, tloc, cnt, box,
+            dim, bc, best, code, bma, bmb, nc, cand_j, cand_tb, cand_d, ev_t, anc, crow, s)
+        ng = 0
+    _copy_row(crow, r, buf + ng)
+    return best, code, bma, bmb, nc, ng + k
+
+
+@njit(cache=True, _nrt=False, forceinline=True)
 def _gather_list(c, ng, buf, i, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V, rho, tloc,
                  cnt, box, dim, bc, best, code, bma, bmb, nc, cand_j, cand_tb, cand_d, ev_t,
                  anc, crow, s, chead, cnext):
@@ -619,14 +635,11 @@ def predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ve
                                 V, rho, tloc, cnt, box, dim, bc, best, code, bma, bmb, nc,
                                 cand_j, cand_tb, cand_d, ev_t, anc, crow, s, chead, cnext)
                             continue
-                        if ng > SCRATCH - ROW:
-                            best, code, bma, bmb, nc = _gathered(
-                                i, ng, buf, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V,
-                                rho, tloc, cnt, box, dim, bc, best, code, bma, bmb, nc, cand_j,
-                                cand_tb, cand_d, ev_t, anc, crow, s)
-                            ng = 0
-                        _copy_row(crow, r, buf + ng)
-                        ng += k if near else 0
+                        kept = k if near else 0
+                        best, code, bma, bmb, nc, ng = _gather_row(
+                            r, kept, ng, buf, i, now, xi0, xi1, xi2, a0, a1, a2, ri,
+                            coarse, X, V, rho, tloc, cnt, box, dim, bc, best, code, bma, bmb,
+                            nc, cand_j, cand_tb, cand_d, ev_t, anc, crow, s)
             loz, hiz = 0, -1  # done: the general loop below has nothing to do
         for cz in range(loz, hiz + 1):
             gz = cell_gap(a2, cz, 2, lev, wz, gi, gf, bc) if dim > 2 else 0.0
@@ -648,14 +661,10 @@ def predict_cells(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ve
                     r = ROW * c
                     k = crow[r]
                     if k < ROW:
-                        if ng > SCRATCH - ROW:
-                            best, code, bma, bmb, nc = _gathered(
-                                i, ng, buf, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V,
-                                rho, tloc, cnt, box, dim, bc, best, code, bma, bmb, nc, cand_j,
-                                cand_tb, cand_d, ev_t, anc, crow, s)
-                            ng = 0
-                        _copy_row(crow, r, buf + ng)
-                        ng += k
+                        best, code, bma, bmb, nc, ng = _gather_row(
+                            r, k, ng, buf, i, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V,
+                            rho, tloc, cnt, box, dim, bc, best, code, bma, bmb, nc, cand_j,
+                            cand_tb, cand_d, ev_t, anc, crow, s)
                     else:  # a fuller cell than its row: its list
                         best, code, bma, bmb, nc, ng = _gather_list(
                             c, ng, buf, i, now, xi0, xi1, xi2, a0, a1, a2, ri, coarse, X, V,

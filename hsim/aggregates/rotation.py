@@ -266,11 +266,7 @@ def principal_frame(A, dim, evals, evecs):
     exact rotation about ``ẑ``. In 3D, moments the eigensolver cannot tell apart are made equal
     (:func:`equal_moments`).
     """
-    if dim == 3:
-        sym_eigen3(A, evals, evecs)
-        equal_moments(evals)
-        return
-    _planar_frame(A, evals, evecs)
+    principal_frame_in(A.copy(), dim, evals, evecs, np.empty((3, 3)))
 
 
 @njit(cache=True, _nrt=False)
