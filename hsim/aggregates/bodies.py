@@ -10,10 +10,11 @@ drives it as it drives spheres.
 
 **Checkpoints** (:meth:`BodyEngine.checkpoint`, :mod:`hsim.io.checkpoint`) hold the engine's
 whole state verbatim: every body array, the member pool (``2N`` rows stored as
-``(N, 2, ...)``), the predicted events and the heap, the counters and parameters, as
-per-particle ``agg_<name>``. A run resumed from one therefore continues bit for bit: a
-checkpoint is taken at a system time, and the pending predictions made before it are the ones
-the uninterrupted run goes on with. The end of a run (``run(until=t)`` at a time no other system
+``(N, 2, ...)``), the predicted events, the counters and parameters, as per-particle
+``agg_<name>``. A run resumed from one therefore continues bit for bit: a checkpoint is taken
+at a system time, and the pending predictions made before it are the ones the uninterrupted
+run goes on with (the calendar queue is filed afresh from them: it pops every event in the
+order of ``(t, body)``, however it is filed). The end of a run (``run(until=t)`` at a time no other system
 event syncs at, or a run by event count) synchronises nobody: every body stays at its last
 event, where the uninterrupted run has it too (a drift from ``t₁`` to ``t`` and then on to
 ``t₂`` rounds otherwise than one from ``t₁`` to ``t₂``), and what is reported at ``t`` (state,
@@ -53,6 +54,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from hsim.boundary import KINDS, PERIODIC
+from hsim.engine import calendar
 from hsim.engine import protocol as P
 from hsim.errors import SceneError, SimulationError
 from hsim.leapfrog import build_kick
@@ -69,8 +71,9 @@ OBSERVABLES = ("kinetic_energy", "rotational_energy", "momentum", "energy_dissip
                "n_bodies", "largest_cluster", "energy_error", "angular_momentum_error")
 GRAVITY_OBSERVABLES = ("potential_energy", "internal_potential_energy", "total_energy")
 # fields a checkpoint stores verbatim as agg_<name>: one row per body slot (N of them) ...
+# (the calendar queue is filed afresh from ev_t; files of an older hsim also hold a heap)
 BODY_ARRAYS = ("X", "Xu", "V", "q", "L", "I", "m", "rho", "tloc", "alive", "start", "cnt", "ver",
-               "owner", "ev_t", "ev_code", "ev_pver", "ev_ma", "ev_mb", "heap", "hkey", "hpos")
+               "owner", "ev_t", "ev_code", "ev_pver", "ev_ma", "ev_mb")
 # ... and the member pool, 2N rows, stored as (N, 2, ...)
 POOL_ARRAYS = ("pool_off", "pool_rad", "pool_sph")
 GRAVITY_STATE = ("gravity_step", "gravity_next_kick", "gravity_open", "gravity_kicks")
@@ -104,15 +107,20 @@ class BodyArrays:
     pool_rad: np.ndarray  # (2N,) member radii
     pool_sph: np.ndarray  # (2N,) member sphere index (-1 for an empty row)
     owner: np.ndarray  # (N,) the body each sphere belongs to
-    # -- predicted events and the indexed heap (hsim.engine.queue)
+    # -- predicted events and the calendar queue (hsim.engine.calendar)
     ev_t: np.ndarray  # (N,) time of the body's next event
     ev_code: np.ndarray  # (N,) partner body, or REFRESH / NO_EVENT
     ev_pver: np.ndarray  # (N,) the partner's version when predicted
     ev_ma: np.ndarray  # (N,) member of this body in the contact
     ev_mb: np.ndarray  # (N,) member of the partner in the contact
-    heap: np.ndarray  # (N,) heap of body slots
-    hkey: np.ndarray  # (N,) heap keys (event times)
-    hpos: np.ndarray  # (N,) position of each slot in the heap
+    heap: np.ndarray  # (N,) the current bucket's heap of body slots
+    hkey: np.ndarray  # (N,) its keys (event times)
+    hpos: np.ndarray  # (N,) each slot's place in the heap, or -1 - its list
+    bnext: np.ndarray  # (N,) int32 the next slot in its bucket's list
+    bprev: np.ndarray  # (N,) int32 the previous one
+    bhead: np.ndarray  # (calendar.n_buckets(N) + 1,) int32 each list's first slot
+    qi: np.ndarray  # (7,) int64 the calendar's sizes and current bucket
+    qf: np.ndarray  # (2,) its origin and inverse bucket width
     # -- box, parameters and accounting
     box: np.ndarray  # (3,) periodic side lengths (ones for an open box)
     params: np.ndarray  # (NPARAM,) e, e_t, stick_below, tolerance, rotation step, margin
@@ -175,6 +183,9 @@ class BodyArrays:
             cnt=np.ones(n, dtype=np.int64), ver=np.zeros(n, dtype=np.int64),
             pool_off=np.zeros((2 * n, 3)), pool_rad=pool_rad, pool_sph=pool_sph,
             owner=np.arange(n, dtype=np.int64), ev_t=np.full(n, np.inf), hkey=np.zeros(n),
+            bnext=np.zeros(n, dtype=np.int32), bprev=np.zeros(n, dtype=np.int32),
+            bhead=np.full(calendar.n_buckets(n) + 1, -1, dtype=np.int32),
+            qi=np.zeros(7, dtype=np.int64), qf=np.zeros(2),
             box=np.ones(3), params=np.zeros(E.NPARAM),
             iparams=np.zeros(E.NIPARAM, dtype=np.int64),
             counters=np.zeros(E.NCOUNT, dtype=np.int64), accum=np.zeros(E.NACCUM),
@@ -190,8 +201,18 @@ class BodyArrays:
         return (self.X, self.Xu, self.V, self.q, self.L, self.I, self.m, self.rho, self.tloc,
                 self.alive, self.start, self.cnt, self.ver, self.pool_off, self.pool_rad,
                 self.ev_t, self.ev_code, self.ev_pver, self.ev_ma, self.ev_mb, self.box,
-                self.params, self.iparams, self.counters, self.cand_j, self.cand_tb, self.cand_d,
-                self.heap, self.hkey, self.hpos) + self.grid_args()
+                self.params, self.iparams, self.counters, self.cand_j, self.cand_tb, self.cand_d
+                ) + self.queue_args() + self.grid_args()
+
+    def queue_args(self):
+        """The arrays of the calendar queue (:mod:`hsim.engine.calendar`), in its order after
+        ``ev_t``."""
+        return (self.heap, self.hkey, self.hpos, self.bnext, self.bprev, self.bhead, self.qi,
+                self.qf)
+
+    def file_events(self):
+        """File every body's event in the calendar afresh (:func:`.calendar.build`)."""
+        calendar.build(self.ev_t, *self.queue_args())
 
     def grid_args(self):
         """The arrays of the cell grid, in the order of the compiled kernels."""
@@ -464,7 +485,8 @@ class BodyEngine(BodyOutcomes):
             np.int64)
 
     def _predict_all(self, now):
-        """Predict every body's event at ``now`` (all synchronised there) and rebuild the heap."""
+        """Predict every body's event at ``now`` (all synchronised there) and file them in the
+        queue afresh."""
         st = E.predict_all(now, *self.a.predict_args())
         if st != E.REACHED:
             raise SimulationError(f"the narrow phase stalled while predicting every body's "
@@ -486,6 +508,7 @@ class BodyEngine(BodyOutcomes):
         for k in range(3):
             a.lcorr[k] = acc[f"lcorr_{k}"]
         a.accum[E.A_DISSIPATED] = acc["energy_dissipated"]
+        a.file_events()
         if self.cells:
             self._restore_grid(ck)
         self.margin = float(a.params[E.P_MARGIN])

@@ -40,10 +40,14 @@ spinning aggregate costs dozens of sines per radian; the same steps for each pai
    ``L_k/2`` would also meet its own images) and stops with ``TOO_BIG`` before a merge
    would break it.
 
-**Queue**: one event per body in the indexed heap of :mod:`hsim.engine.queue`, with lazy
-invalidation by version counters (as :mod:`hsim.engine.loop`): an event with partner ``j``
-stores ``ver[j]``; when popped with a changed ``ver[j]`` (or ``j`` merged away) it is stale and
-the body is re-predicted.
+**Queue**: one event per body in the calendar queue of :mod:`hsim.engine.calendar` (the sphere
+engine's: buckets of a few events' width before a small indexed heap, ties to the lower body
+as in :func:`hsim.engine.queue.less`, so the order of the events is that of any exact queue),
+with lazy invalidation by version counters (as :mod:`hsim.engine.loop`): an event with partner
+``j`` stores ``ver[j]``; when popped with a changed ``ver[j]`` (or ``j`` merged away) it is
+stale and the body is re-predicted. A merged-away body keeps an infinite time (in the
+calendar's overflow list). The calendar is not part of a checkpoint: it is filed afresh from
+``ev_t`` when one is restored, which changes no event's order.
 
 **Reference counts.** :func:`run` and the predictions allocate nothing and are compiled with
 ``_nrt=False``: numba would otherwise count references on every array each inlined call passes
@@ -81,7 +85,9 @@ Array protocol of :func:`run` (capacity ``nb`` bodies = ``N`` spheres)::
 
     X, Xu, V (nb, 3)  q (nb, 4)  L, I (nb, 3)  m, rho, tloc (nb)  alive, start, cnt, ver (nb) int64
     pool_off (2N, 3)  pool_rad (2N)  pool_sph (2N) int64  owner (N) int64  (sphere → body)
-    ev_t (nb)  ev_code, ev_pver, ev_ma, ev_mb (nb) int64   heap, hpos (nb) int64  hkey (nb)
+    ev_t (nb)  ev_code, ev_pver, ev_ma, ev_mb (nb) int64
+    heap, hpos (nb) int64  hkey (nb)  bnext, bprev (nb), bhead (buckets + 1) int32
+    qi (7) int64  qf (2)                                        the calendar (its module)
     box (3)  params (NPARAM)  iparams (NIPARAM) int64  counters (NCOUNT) int64  accum (NACCUM)
     lcorr (3)  report (NREPORT)  scratch: cand_j (nb) int64, cand_tb (nb), cand_d (nb, 3)
 """
@@ -91,7 +97,7 @@ import numpy as np
 from numba import njit
 
 from hsim.boundary import PERIODIC
-from hsim.engine import queue
+from hsim.engine import calendar
 from hsim.predict import contact_dt
 
 from .contact import (
@@ -703,8 +709,10 @@ def predict_any(i, now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
 def predict_all(now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
                 pool_off, pool_rad, ev_t, ev_code, ev_pver, ev_ma, ev_mb,
                 box, params, iparams, counters, cand_j, cand_tb, cand_d, heap, hkey, hpos,
-                anc, cellof, cnext, cprev, chead, clev, gi, gf, crow):
-    """Predict every live body's event at ``now`` and heapify (dead bodies get ``inf``); with
+                bnext, bprev, bhead, qi, qf, anc, cellof, cnext, cprev, chead, clev, gi, gf,
+                crow):
+    """Predict every live body's event at ``now`` and file them all in the calendar queue
+    afresh (dead bodies get ``inf``); with
     the grid on, the levels are laid out afresh (:func:`.grid.layout`, level 0 for the
     smallest body) and every body is filed at its centre now, then re-anchored a skin ahead by
     its own prediction (the later of two bodies in the sweep sees both anchors as they stay).
@@ -735,7 +743,7 @@ def predict_all(now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
                        box, params, iparams, counters, cand_j, cand_tb, cand_d,
                        anc, cellof, cnext, cprev, chead, clev, gi, gf, crow) != REACHED:
             status = NARROW_STALLED
-    queue.build(heap, hkey, hpos, ev_t)
+    calendar.build(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
     return status
 
 
@@ -798,7 +806,8 @@ def _cross_add(a, b, f, out):
 @njit(cache=True, _nrt=True)
 def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
              pool_off, pool_rad, pool_sph, owner, ev_ma, ev_mb, box, params, iparams,
-             counters, accum, lcorr, report, heap, hkey, hpos, ev_t):
+             counters, accum, lcorr, report, heap, hkey, hpos, bnext, bprev, bhead, qi, qf,
+             ev_t):
     """Resolve the contact of body ``i`` (member ``ev_ma[i]``) with body ``j`` (member
     ``ev_mb[i]``) at ``t``: stick or bounce (module docstring). Returns ``(status, keep, gone)``
     with ``gone = -1`` for a bounce."""
@@ -937,7 +946,7 @@ def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
     cnt[gone] = 0
     tloc[keep] = t
     ev_t[gone] = np.inf
-    queue.update(gone, np.inf, heap, hkey, hpos)
+    calendar.update(gone, np.inf, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
     accum[A_DISSIPATED] += lost
     counters[C_MERGES] += 1
     return REACHED, keep, gone
@@ -946,7 +955,7 @@ def _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
 @njit(cache=True, _nrt=False)
 def run(X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
         pool_off, pool_rad, pool_sph, owner,
-        ev_t, ev_code, ev_pver, ev_ma, ev_mb, heap, hkey, hpos,
+        ev_t, ev_code, ev_pver, ev_ma, ev_mb, heap, hkey, hpos, bnext, bprev, bhead, qi, qf,
         box, params, iparams, counters, accum, lcorr, report, cand_j, cand_tb, cand_d,
         anc, cellof, cnext, cprev, chead, clev, gi, gf, crow, elog, elog_n, t_end, budget):
     """Process events in time order while they come before ``t_end`` and fewer than ``budget``
@@ -963,7 +972,9 @@ def run(X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
     bc = iparams[I_BC]
     done = 0
     while True:
-        i = heap[0]
+        i = calendar.top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
+        if i < 0:  # no body slot at all
+            return REACHED
         t = hkey[0]
         if math.isnan(t):
             return INVALID
@@ -982,7 +993,8 @@ def run(X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
                 st, keep, gone = _contact(i, j, t, X, Xu, V, q, L, I, m, rho, tloc, alive, start,
                                           cnt, ver, pool_off, pool_rad, pool_sph, owner, ev_ma,
                                           ev_mb, box, params, iparams, counters, accum, lcorr,
-                                          report, heap, hkey, hpos, ev_t)
+                                          report, heap, hkey, hpos, bnext, bprev, bhead, qi,
+                                          qf, ev_t)
                 if st != REACHED:
                     return st
                 done += 1
@@ -1000,7 +1012,7 @@ def run(X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
         else:
             counters[C_REFRESHES] += 1
         for u in range(1, 3):  # the next event's body is one of these: start its records
-            if u < heap.shape[0]:
+            if u < qi[calendar.HSIZE]:
                 h = np.uint64(heap[u])
                 prefetch_row(X, h)
                 prefetch_row(V, h)
@@ -1020,7 +1032,7 @@ def run(X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
                 report[1] = b
                 report[2] = ev_code[b]
                 return st
-            queue.update(b, ev_t[b], heap, hkey, hpos)
+            calendar.update(b, ev_t[b], heap, hkey, hpos, bnext, bprev, bhead, qi, qf)
 
 
 @njit(cache=True)

@@ -213,7 +213,7 @@ class BodyOutcomes:
             r.a, r.b, self.time, a.X, a.Xu, a.V, a.q, a.L, a.I, a.m, a.rho, a.tloc, a.alive,
             a.start, a.cnt, a.ver, a.pool_off, a.pool_rad, a.pool_sph, a.owner, a.ev_ma,
             a.ev_mb, a.box, a.params, a.iparams, a.counters, a.accum, a.lcorr, a.report,
-            a.heap, a.hkey, a.hpos, a.ev_t)
+            *a.queue_args(), a.ev_t)
         top = a.iparams[E.I_TOP]
         a.params[:], a.iparams[:] = saved
         a.iparams[E.I_TOP] = top

@@ -19,6 +19,7 @@ import pytest
 
 from hsim import Simulation
 from hsim.aggregates.bodies import BodyArrays, BodyEngine
+from hsim.engine import calendar
 from hsim.io.info import aggregate_info
 from hsim.scene import load_scene
 from hsim.errors import SceneError, SimulationError
@@ -314,9 +315,14 @@ def _assert_same_state(a, b):
     ba, bb = a.bodies, b.bodies
     for k in ("id", "position", "quaternion", "angular_momentum", "spin", "inertia"):
         assert np.array_equal(ba[k], bb[k]), k
+    # the calendar's layout is not state (a restore files the events afresh): only what it pops
+    queue = ("heap", "hkey", "hpos", "bnext", "bprev", "bhead", "qi", "qf")
     for f in dataclasses.fields(BodyArrays):
-        if f.name not in ("cand_j", "cand_tb", "cand_d", "report"):  # scratch
+        if f.name not in ("cand_j", "cand_tb", "cand_d", "report") + queue:  # scratch
             assert np.array_equal(getattr(a.engine.a, f.name), getattr(b.engine.a, f.name)), f.name
+    qa, qb = a.engine.a.queue_args(), b.engine.a.queue_args()
+    ia = calendar.top(a.engine.a.ev_t, *qa)
+    assert ia == calendar.top(b.engine.a.ev_t, *qb) and qa[1][0] == qb[1][0]
     assert a.time == b.time and a.frame == b.frame
 
 
@@ -342,7 +348,8 @@ def _cloud(n, seed, spin=0.1, sigma=0.05, dim=3, dt=0.02, radius=6.0, **extra):
 
 def test_checkpoint_resume_is_bit_for_bit(tmp_path):
     """A periodic sticking gas saved at t = 30 and resumed reaches t = 60 in exactly the state
-    of the uninterrupted run (the pending predictions and the heap travel in the file)."""
+    of the uninterrupted run (the pending predictions travel in the file; the calendar queue
+    filed afresh from them pops them in the same order)."""
     whole = _gas(3, 300, 0.004, {"model": "stick"})
     whole.run(until=60.0)
     part = _gas(3, 300, 0.004, {"model": "stick"})

@@ -28,7 +28,9 @@ BOUNCE = {"model": "aggregate_bounce", "e": 0.7, "e_t": 0.3}
 # what may differ between a run and its resumption: scratch, the order of the cells' lists (a
 # restored grid files its bodies in index order) and the log (it starts with the run)
 UNORDERED = ("cand_j", "cand_tb", "cand_d", "report", "chead", "cnext", "cprev", "crow",
-             "elog", "elog_n")
+             "elog", "elog_n",
+             # the calendar queue, filed afresh on a restore: ev_t says what it holds
+             "heap", "hkey", "hpos", "bnext", "bprev", "bhead", "qi", "qf")
 
 
 def _gas(dim, n, phi, collisions, broad_phase, seed=3, log=100_000, **options):
@@ -250,7 +252,8 @@ def test_the_grids_query_finds_every_contact_before_a_refresh(kind):
     for i in np.flatnonzero(a.alive):  # the sweep anchored some partners at their centres
         assert a.gf[grid.G_RHO + a.clev[i]] >= a.rho[i]
     args = a.predict_args()
-    pred = [args[k] for k in range(len(args)) if k not in (27, 28, 29)]  # no heap arrays
+    nq = len(a.queue_args())
+    pred = list(args[:27]) + list(args[27 + nq:])  # no queue arrays
     live = np.flatnonzero(a.alive)
     for i in live:
         E.predict_cells(i, 0.0, *pred)
