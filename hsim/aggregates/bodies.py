@@ -86,7 +86,8 @@ CELLS_FROM = 512
 @dataclass
 class BodyArrays:
     """Every array of the body engine (:mod:`.engine`'s array protocol), for ``N`` spheres and
-    as many body slots. Vectors have 3 columns (``z = 0`` in 2D); int arrays are int64."""
+    as many body slots. Vectors have 3 columns (``z = 0`` in 2D); int arrays are int64 unless
+    marked."""
 
     # -- bodies, one row per slot
     X: np.ndarray  # (N, 3) centre of mass, wrapped into a periodic box
@@ -113,9 +114,9 @@ class BodyArrays:
     ev_pver: np.ndarray  # (N,) the partner's version when predicted
     ev_ma: np.ndarray  # (N,) member of this body in the contact
     ev_mb: np.ndarray  # (N,) member of the partner in the contact
-    heap: np.ndarray  # (N,) the current bucket's heap of body slots
+    heap: np.ndarray  # (N,) int32 the current bucket's heap of body slots
     hkey: np.ndarray  # (N,) its keys (event times)
-    hpos: np.ndarray  # (N,) each slot's place in the heap, or -1 - its list
+    hpos: np.ndarray  # (N,) int32 each slot's place in the heap, or -1 - its list
     bnext: np.ndarray  # (N,) int32 the next slot in its bucket's list
     bprev: np.ndarray  # (N,) int32 the previous one
     bhead: np.ndarray  # (calendar.n_buckets(N) + 1,) int32 each list's first slot
@@ -174,7 +175,7 @@ class BodyArrays:
         pool_sph = np.full(2 * n, -1, dtype=np.int64)
         pool_sph[:n] = np.arange(n)
         ints = {k: np.zeros(n, dtype=np.int64)
-                for k in ("ev_code", "ev_pver", "ev_ma", "ev_mb", "heap", "hpos")}
+                for k in ("ev_code", "ev_pver", "ev_ma", "ev_mb")}
         return cls(
             X=X, Xu=X.copy(), V=V, q=q, L=np.zeros((n, 3)),
             I=np.repeat((kappa * mass * radius ** 2)[:, None], 3, axis=1),
@@ -183,6 +184,7 @@ class BodyArrays:
             cnt=np.ones(n, dtype=np.int64), ver=np.zeros(n, dtype=np.int64),
             pool_off=np.zeros((2 * n, 3)), pool_rad=pool_rad, pool_sph=pool_sph,
             owner=np.arange(n, dtype=np.int64), ev_t=np.full(n, np.inf), hkey=np.zeros(n),
+            heap=np.zeros(n, dtype=np.int32), hpos=np.zeros(n, dtype=np.int32),
             bnext=np.zeros(n, dtype=np.int32), bprev=np.zeros(n, dtype=np.int32),
             bhead=np.full(calendar.n_buckets(n) + 1, -1, dtype=np.int32),
             qi=np.zeros(7, dtype=np.int64), qf=np.zeros(2),

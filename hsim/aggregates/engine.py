@@ -86,7 +86,7 @@ Array protocol of :func:`run` (capacity ``nb`` bodies = ``N`` spheres)::
     X, Xu, V (nb, 3)  q (nb, 4)  L, I (nb, 3)  m, rho, tloc (nb)  alive, start, cnt, ver (nb) int64
     pool_off (2N, 3)  pool_rad (2N)  pool_sph (2N) int64  owner (N) int64  (sphere → body)
     ev_t (nb)  ev_code, ev_pver, ev_ma, ev_mb (nb) int64
-    heap, hpos (nb) int64  hkey (nb)  bnext, bprev (nb), bhead (buckets + 1) int32
+    heap, hpos, bnext, bprev (nb) int32  hkey (nb)  bhead (buckets + 1) int32
     qi (7) int64  qf (2)                                        the calendar (its module)
     box (3)  params (NPARAM)  iparams (NIPARAM) int64  counters (NCOUNT) int64  accum (NACCUM)
     lcorr (3)  report (NREPORT)  scratch: cand_j (nb) int64, cand_tb (nb), cand_d (nb, 3)
