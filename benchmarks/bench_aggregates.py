@@ -17,7 +17,16 @@ fraction 0.004 and temperature 1 in a periodic box, sticking at first contact. F
   target is < 2x from 10^3 to 10^5 monomers);
 - the two broad phases' histories compared: every contact of the warm-up and the timed part
   must be between the same pair of bodies in both, in the same order (``same_history``;
-  all-pairs points only).
+  all-pairs points only);
+- beside them, the same monomers as an elastic gas on the sphere engine (``spheres``: no
+  rotation, no narrow phase, no merges), collisions per CPU-second over ``n/4`` collisions
+  after ``n/100``, and its neighbour-list refreshes per collision: what one event costs when a
+  contact is a sphere pair's and nothing else, at the same density.
+
+The timed parts are short (a few ms at 10^3 monomers), so each grid and sphere point runs
+``--repeat`` times (gases of seeds 1, 2, ...): the rate and the cost per contact are the median
+over the runs, with their range (``*_runs``: every run's); the growth is the ratio of the
+medians. The all-pairs search runs the first seed only.
 
 ``--scaled CONFIG`` instead runs that scene (``configs/aggregation_gas_1e5.yaml``: 10^5
 monomers) until the mean cluster size passes ``--mean-size`` (100) or a merge no longer fits the
@@ -51,10 +60,10 @@ def scene(n, seed=1):
         "collisions": {"model": "stick"}, "run": {"until": 1e9, "seed": seed}}
 
 
-def point(n, broad_phase, log):
+def point(n, broad_phase, log, seed=1):
     """One measurement (module docstring) as a dict."""
     t0 = time.process_time()
-    sim = hsim.Simulation(scene(n), broad_phase=broad_phase, contact_log=log)
+    sim = hsim.Simulation(scene(n, seed), broad_phase=broad_phase, contact_log=log)
     start_s = time.process_time() - t0  # generating the gas too; the prediction below alone
     eng = sim.engine
     t0 = time.process_time()
@@ -76,6 +85,24 @@ def point(n, broad_phase, log):
             "queue_events_per_cpu_s": queue / cpu,
             "refreshes_per_event": int(dc[E.C_REFRESHES]) / contacts,
             "mean_size": n / eng.n_bodies, "log": eng.contact_log()}
+
+
+def spheres_point(n, seed=1):
+    """The gas of :func:`scene` as elastic spheres on the sphere engine (module docstring)."""
+    sc = scene(n, seed)
+    sc["collisions"] = {"model": "elastic"}
+    sim = hsim.Simulation(sc)
+    sim.run(events=max(n // 100, 10))
+    c0 = sim.diagnostics()
+    timed = n // 4
+    t0 = time.process_time()
+    sim.run(events=timed)
+    cpu = time.process_time() - t0
+    d = sim.diagnostics()
+    coll = d["collisions"] - c0["collisions"]
+    return {"n": n, "collisions": coll, "cpu_s": cpu, "collisions_per_cpu_s": coll / cpu,
+            "us_per_collision": 1e6 * cpu / coll,
+            "refreshes_per_collision": (d["refreshes"] - c0["refreshes"]) / coll}
 
 
 def scaled(config, overrides, mean_size, every, json_path):
@@ -122,6 +149,8 @@ def main(argv=None):
     ap.add_argument("--all-pairs-max", type=int, default=10_000,
                     help="largest n also run over all pairs (default 10^4)")
     ap.add_argument("--json", help="write the figures here")
+    ap.add_argument("--repeat", type=int, default=5,
+                    help="runs of each grid and sphere point, seeds 1, 2, ... (default 5)")
     ap.add_argument("--scaled", metavar="CONFIG", help="run CONFIG to --mean-size instead")
     ap.add_argument("--mean-size", type=float, default=100.0)
     ap.add_argument("--every", type=float, default=50.0, help="model time between rows")
@@ -133,36 +162,65 @@ def main(argv=None):
     sizes = (1000, 10_000) if args.quick else (1000, 10_000, 100_000)
     hsim.Simulation(scene(200), broad_phase="cells").run(events=50)  # compile or load kernels
     hsim.Simulation(scene(200), broad_phase="all_pairs").run(events=50)
+    seeds = range(1, args.repeat + 1)
     rows = []
     print(f"{'n':>7} {'broad phase':>11} {'start s':>8} {'contacts':>8} {'contacts/CPU-s':>14} "
-          f"{'us/contact':>10} {'growth':>7} {'refresh/contact':>15} {'queue ev/CPU-s':>14} "
-          f"{'<s>':>5} {'same':>5}")
+          f"{'range':>15} {'us/contact':>10} {'growth':>7} {'refresh/contact':>15} "
+          f"{'queue ev/CPU-s':>14} {'<s>':>5} {'same':>5}")
     base = None
     for n in sizes:
         log = n
-        grid = point(n, "cells", log)
+        grid = _median([point(n, "cells", log, seed) for seed in seeds],
+                       ("events_per_cpu_s", "us_per_event", "queue_events_per_cpu_s",
+                        "start_s"))
         pair = point(n, "all_pairs", log) if n <= args.all_pairs_max else None
         if base is None:
             base = grid["us_per_event"]
         grid["growth"] = grid["us_per_event"] / base
         if pair is not None:
-            same = all(np.array_equal(np.minimum(a[1], a[2]), np.minimum(b[1], b[2]))
-                       and np.array_equal(np.maximum(a[1], a[2]), np.maximum(b[1], b[2]))
-                       for a, b in [(grid["log"], pair["log"])])
+            a, b = grid["log"], pair["log"]
+            same = (np.array_equal(np.minimum(a[1], a[2]), np.minimum(b[1], b[2]))
+                    and np.array_equal(np.maximum(a[1], a[2]), np.maximum(b[1], b[2])))
             grid["same_history"] = pair["same_history"] = bool(same)
         for r in (grid, pair):
             if r is None:
                 continue
             r.pop("log")
             rows.append(r)
+            runs = r.get("events_per_cpu_s_runs")
+            spread = f"{min(runs):.3g}-{max(runs):.3g}" if runs else "-"
             print(f"{r['n']:>7} {r['broad_phase']:>11} {r['start_s']:>8.3f} {r['contacts']:>8} "
-                  f"{r['events_per_cpu_s']:>14.4g} {r['us_per_event']:>10.2f} "
-                  f"{r.get('growth', float('nan')):>7.2f} {r['refreshes_per_event']:>15.2f} "
-                  f"{r['queue_events_per_cpu_s']:>14.4g} {r['mean_size']:>5.2f} "
-                  f"{str(r.get('same_history', '-')):>5}", flush=True)
+                  f"{r['events_per_cpu_s']:>14.4g} {spread:>15} "
+                  f"{r['us_per_event']:>10.2f} {r.get('growth', float('nan')):>7.2f} "
+                  f"{r['refreshes_per_event']:>15.2f} {r['queue_events_per_cpu_s']:>14.4g} "
+                  f"{r['mean_size']:>5.2f} {str(r.get('same_history', '-')):>5}", flush=True)
+    print(f"\nthe same monomers as an elastic gas on the sphere engine\n"
+          f"{'n':>7} {'collisions/CPU-s':>16} {'range':>15} {'us/collision':>12} "
+          f"{'refresh/collision':>17}")
+    spheres = []
+    for n in sizes:
+        r = _median([spheres_point(n, seed) for seed in seeds],
+                    ("collisions_per_cpu_s", "us_per_collision"))
+        spheres.append(r)
+        lo, hi = min(r["collisions_per_cpu_s_runs"]), max(r["collisions_per_cpu_s_runs"])
+        print(f"{r['n']:>7} {r['collisions_per_cpu_s']:>16.4g} {f'{lo:.3g}-{hi:.3g}':>15} "
+              f"{r['us_per_collision']:>12.2f} {r['refreshes_per_collision']:>17.2f}",
+              flush=True)
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"load_average": os.getloadavg(), "rows": rows}, f, indent=1)
+            json.dump({"load_average": os.getloadavg(), "repeat": args.repeat, "rows": rows,
+                       "spheres": spheres}, f, indent=1)
+
+
+def _median(runs, keys):
+    """The first run's row with each of ``keys`` the median over ``runs`` and every run's
+    value under ``<key>_runs`` (module docstring)."""
+    row = dict(runs[0])
+    for k in keys:
+        vals = [r[k] for r in runs]
+        row[k] = float(np.median(vals))
+        row[f"{k}_runs"] = vals
+    return row
 
 
 if __name__ == "__main__":
