@@ -175,8 +175,9 @@ def top(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
 def build(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
     """File every particle afresh; the bucket width is FILL events at the mean event rate.
 
-    ``w = FILL · ⟨t_ev − t_first⟩ / n`` over finite events; buckets start at the earliest,
-    ``t_first``.
+    ``w = FILL · ⟨t_ev − t_first⟩ / m`` over the ``m`` finite events (particles with none,
+    such as the body slots merged away, would otherwise narrow the buckets as if they were
+    due); buckets start at the earliest, ``t_first``.
     """
     n = ev_t.shape[0]
     nb = bhead.shape[0] - 1
@@ -192,7 +193,7 @@ def build(ev_t, heap, hkey, hpos, bnext, bprev, bhead, qi, qf):
         if t < np.inf:
             total += t - first
             m += 1
-    w = FILL * max(total / max(m, 1), 0.0) / max(n, 1)
+    w = FILL * max(total / max(m, 1), 0.0) / max(m, 1)
     qf[0] = first if first < np.inf else 0.0
     qf[1] = 1.0 / w if w > 0.0 else 0.0  # w = 0: everything in one bucket (the heap)
     bhead[:] = -1
