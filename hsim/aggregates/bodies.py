@@ -14,8 +14,8 @@ whole state verbatim: every body array, the member pool (``2N`` rows stored as
 ``agg_<name>``. A run resumed from one therefore continues bit for bit: a checkpoint is taken
 at a system time, and the pending predictions made before it are the ones the uninterrupted
 run goes on with (the calendar queue is filed afresh from them: it pops every event in the
-order of ``(t, body)``, however it is filed). The end of a run (``run(until=t)`` at a time no other system
-event syncs at, or a run by event count) synchronises nobody: every body stays at its last
+order of ``(t, body)``, however it is filed). The end of a run (``run(until=t)`` at a time no
+other system event syncs at, or a run by event count) synchronises nobody: every body stays at its last
 event, where the uninterrupted run has it too (a drift from ``t₁`` to ``t`` and then on to
 ``t₂`` rounds otherwise than one from ``t₁`` to ``t₂``), and what is reported at ``t`` (state,
 bodies, diagnostics, frames, the checkpoint's ``position`` and ``velocity``) is computed in a
@@ -76,6 +76,8 @@ BODY_ARRAYS = ("X", "Xu", "V", "q", "L", "I", "m", "rho", "tloc", "alive", "star
                "owner", "ev_t", "ev_code", "ev_pver", "ev_ma", "ev_mb")
 # ... and the member pool, 2N rows, stored as (N, 2, ...)
 POOL_ARRAYS = ("pool_off", "pool_rad", "pool_sph")
+# the calendar queue's arrays, in its kernels' order after ev_t (not state: filed afresh)
+QUEUE_ARRAYS = ("heap", "hkey", "hpos", "bnext", "bprev", "bhead", "qi", "qf")
 GRAVITY_STATE = ("gravity_step", "gravity_next_kick", "gravity_open", "gravity_kicks")
 BROAD_PHASES = ("all_pairs", "cells")
 # from this many spheres broad_phase=None predicts through the cell grid; below it over all
@@ -209,8 +211,7 @@ class BodyArrays:
     def queue_args(self):
         """The arrays of the calendar queue (:mod:`hsim.engine.calendar`), in its order after
         ``ev_t``."""
-        return (self.heap, self.hkey, self.hpos, self.bnext, self.bprev, self.bhead, self.qi,
-                self.qf)
+        return tuple(getattr(self, k) for k in QUEUE_ARRAYS)
 
     def file_events(self):
         """File every body's event in the calendar afresh (:func:`.calendar.build`)."""

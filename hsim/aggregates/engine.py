@@ -712,8 +712,7 @@ def predict_all(now, X, Xu, V, q, L, I, m, rho, tloc, alive, start, cnt, ver,
                 bnext, bprev, bhead, qi, qf, anc, cellof, cnext, cprev, chead, clev, gi, gf,
                 crow):
     """Predict every live body's event at ``now`` and file them all in the calendar queue
-    afresh (dead bodies get ``inf``); with
-    the grid on, the levels are laid out afresh (:func:`.grid.layout`, level 0 for the
+    afresh (dead bodies get ``inf``); with the grid on, the levels are laid out afresh (:func:`.grid.layout`, level 0 for the
     smallest body) and every body is filed at its centre now, then re-anchored a skin ahead by
     its own prediction (the later of two bodies in the sweep sees both anchors as they stay).
     Returns ``NARROW_STALLED`` if any prediction stalled, else ``REACHED``."""

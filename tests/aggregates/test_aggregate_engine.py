@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from hsim import Simulation
-from hsim.aggregates.bodies import BodyArrays, BodyEngine
+from hsim.aggregates.bodies import QUEUE_ARRAYS, BodyArrays, BodyEngine
 from hsim.engine import calendar
 from hsim.io.info import aggregate_info
 from hsim.scene import load_scene
@@ -316,9 +316,8 @@ def _assert_same_state(a, b):
     for k in ("id", "position", "quaternion", "angular_momentum", "spin", "inertia"):
         assert np.array_equal(ba[k], bb[k]), k
     # the calendar's layout is not state (a restore files the events afresh): only what it pops
-    queue = ("heap", "hkey", "hpos", "bnext", "bprev", "bhead", "qi", "qf")
     for f in dataclasses.fields(BodyArrays):
-        if f.name not in ("cand_j", "cand_tb", "cand_d", "report") + queue:  # scratch
+        if f.name not in ("cand_j", "cand_tb", "cand_d", "report") + QUEUE_ARRAYS:  # scratch
             assert np.array_equal(getattr(a.engine.a, f.name), getattr(b.engine.a, f.name)), f.name
     qa, qb = a.engine.a.queue_args(), b.engine.a.queue_args()
     ia = calendar.top(a.engine.a.ev_t, *qa)

@@ -15,7 +15,7 @@ import pytest
 
 from hsim import Simulation
 from hsim.aggregates import grid
-from hsim.aggregates.bodies import CELLS_FROM
+from hsim.aggregates.bodies import CELLS_FROM, QUEUE_ARRAYS
 
 from hsim.aggregates.bodies import BodyArrays
 
@@ -28,9 +28,7 @@ BOUNCE = {"model": "aggregate_bounce", "e": 0.7, "e_t": 0.3}
 # what may differ between a run and its resumption: scratch, the order of the cells' lists (a
 # restored grid files its bodies in index order) and the log (it starts with the run)
 UNORDERED = ("cand_j", "cand_tb", "cand_d", "report", "chead", "cnext", "cprev", "crow",
-             "elog", "elog_n",
-             # the calendar queue, filed afresh on a restore: ev_t says what it holds
-             "heap", "hkey", "hpos", "bnext", "bprev", "bhead", "qi", "qf")
+             "elog", "elog_n") + QUEUE_ARRAYS  # the queue is filed afresh from ev_t
 
 
 def _gas(dim, n, phi, collisions, broad_phase, seed=3, log=100_000, **options):
